@@ -1,0 +1,35 @@
+"""jpgpe: PGPE and Multimodal PGPE as pure, batched JAX strategies.
+
+jpgpe maximises reward, like the paper (Sehnke, Graves, Osendorfer, Schmidhuber,
+"Multimodal Parameter-exploring Policy Gradients"); minimise with
+``optimize(..., maximize=False)``.
+
+Strategies (each ``init / ask / tell``, jit- and vmap-able):
+  PGPE      one Gaussian per parameter, symmetric or baseline sampling (Sec. II-B, E, F)
+  MPGPE     mixture of Gaussians, baseline sampling, exact responsibilities (Sec. II-C, Eq. 11, 17)
+  SysMPGPE  simplified mixture with symmetric sampling (Sec. II-D, F, Eq. 13-16)
+  ES        the (mu, lambda)-ES with self-adaptive mutation strengths the paper compares with
+
+The loop: :func:`optimize` (``lax.scan`` over updates, ``vmap`` over runs).
+"""
+from . import distributions, normalization, optimizers, tasks
+from .checkpoint import CheckpointError
+from .distributions import Mixture
+from .es import ES, ESHyperparams, ESState
+from .mixture_pgpe import MixturePGPE, PGPEHyperparams, PGPEState
+from .mpgpe import MPGPE
+from .optimizers import clipup
+from .pgpe import PGPE
+from .run import OptimizeResult, optimize
+from .sys_mpgpe import SysMPGPE
+
+__version__ = "0.1.0"
+
+#: every strategy, by name (the test-suite's registry)
+STRATEGIES = {"PGPE": PGPE, "MPGPE": MPGPE, "SysMPGPE": SysMPGPE, "ES": ES}
+
+__all__ = [
+    "PGPE", "MPGPE", "SysMPGPE", "ES", "MixturePGPE", "Mixture", "PGPEHyperparams", "PGPEState",
+    "ESHyperparams", "ESState", "OptimizeResult", "optimize", "clipup", "CheckpointError",
+    "distributions", "normalization", "optimizers", "tasks", "STRATEGIES",
+]

@@ -1,0 +1,68 @@
+"""Baselines, reward normalisation (Sec. II-G) and the non-finite reward policy.
+
+Non-finite reward policy (every strategy's ``tell`` applies it):
+  a NaN or ±inf reward is replaced by the lowest *finite* reward of the same batch, so a
+  broken evaluation counts as the worst sample seen in that update and never reaches the
+  state. If no reward of a batch is finite, ``tell`` leaves the state unchanged.
+  :func:`jpgpe.optimize` counts such rewards per run (``OptimizeResult.num_nonfinite``).
+"""
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+
+Array = jax.Array
+
+
+def replace_nonfinite(rewards: Array) -> tuple[Array, Array]:
+    """Apply the non-finite policy. Returns ``(clean_rewards, any_finite)``."""
+    finite = jnp.isfinite(rewards)
+    worst = jnp.min(jnp.where(finite, rewards, jnp.inf))
+    any_finite = jnp.any(finite)
+    clean = jnp.where(finite, rewards, jnp.where(any_finite, worst, 0.0))
+    return clean, any_finite
+
+
+def reference_maximum(max_reward: Array, best_seen: Array) -> Array:
+    """m of Sec. II-G: the known maximum reward, or (when ``max_reward`` is NaN) the best seen.
+
+    ``best_seen`` must already include the current batch, as in the original author's code,
+    so that m >= every reward used in the update.
+    """
+    return jnp.where(jnp.isnan(max_reward), best_seen, max_reward)
+
+
+def safe_ratio(numerator: Array, denominator: Array) -> Array:
+    """numerator / denominator, or 0 where the denominator is not positive."""
+    ok = denominator > 0
+    return jnp.where(ok, numerator / jnp.where(ok, denominator, 1.0), 0.0)
+
+
+def symmetric_factors(r_plus, r_minus, baseline, m, normalize: bool, min_factor):
+    """Per-pair reward factors of the symmetric updates.
+
+    Returns ``(f_mu, f_spread)``:
+      f_mu     = (r⁺ − r⁻)/2                 (Eq. 14),  or (r⁺ − r⁻)/(2m − r⁺ − r⁻) (Eq. 16);
+      f_spread = (r⁺ + r⁻)/2 − b             (Eq. 15),  or ((r⁺ + r⁻)/2 − b)/(m − b) (Eq. 16),
+    the second floored at ``min_factor``.
+    """
+    mean_pair = 0.5 * (r_plus + r_minus)
+    if normalize:
+        f_mu = safe_ratio(r_plus - r_minus, 2.0 * m - r_plus - r_minus)
+        f_spread = safe_ratio(mean_pair - baseline, m - baseline)
+    else:
+        f_mu = 0.5 * (r_plus - r_minus)
+        f_spread = mean_pair - baseline
+    return f_mu, jnp.maximum(f_spread, min_factor)
+
+
+def baseline_factor(rewards, baseline, m, normalize: bool, min_factor):
+    """Per-sample factor of the baseline updates: r − b (Eq. 12) or (r − b)/(m − b) (Eq. 17)."""
+    advantage = rewards - baseline
+    factor = safe_ratio(advantage, m - baseline) if normalize else advantage
+    return jnp.maximum(factor, min_factor)
+
+
+def moving_average(baseline: Array, value: Array, decay: Array) -> Array:
+    """b ← decay·b + (1 − decay)·value (the baseline of Sec. II-E)."""
+    return decay * baseline + (1.0 - decay) * value

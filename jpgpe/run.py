@@ -1,0 +1,273 @@
+"""The optimisation loop: ``lax.scan`` over updates, ``vmap`` over independent runs.
+
+Updates run in chunks: each chunk is one jit-compiled ``lax.scan`` over ``chunk_length``
+updates of all runs at once (``vmap``). Between chunks the host logs one curve point,
+advances the progress bar and, when asked, writes a checkpoint. Memory does not grow with
+the number of updates: only the logged points are kept.
+"""
+from __future__ import annotations
+
+import math
+import os
+from typing import Any, Callable, NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from tqdm.auto import tqdm
+
+from . import checkpoint as ckpt
+from . import validation
+from .strategy import Strategy
+
+Array = jax.Array
+
+
+class OptimizeResult(NamedTuple):
+    """What :func:`optimize` returns. Rewards are in the fitness function's own units.
+
+    Attributes:
+      best_reward: ``(R,)`` best sample value per run (the lowest when minimising).
+      best_params: ``(R, n)`` the sample that achieved it.
+      evaluations: ``(L,)`` evaluations per run done at each logged point.
+      mean_reward: ``(R, L)`` mean (finite) sample value over the updates since the last point.
+      best_so_far: ``(R, L)`` best sample value so far.
+      center_reward: ``(R, L)`` value of ``strategy.center(state)`` at each point (these
+        extra evaluations are not counted in the budget).
+      num_nonfinite: ``(R,)`` NaN/inf values returned by the fitness function.
+      final_state: the strategy states, batched over runs (leading axis R).
+      final_key: ``(R, 2)`` the runs' PRNG keys after the last update.
+    """
+
+    best_reward: np.ndarray
+    best_params: np.ndarray
+    evaluations: np.ndarray
+    mean_reward: np.ndarray
+    best_so_far: np.ndarray
+    center_reward: np.ndarray
+    num_nonfinite: np.ndarray
+    final_state: Any
+    final_key: np.ndarray
+
+
+class _Carry(NamedTuple):
+    state: Any
+    key: Array
+    best_reward: Array
+    best_params: Array
+    num_nonfinite: Array
+
+
+def _raw_key(key) -> Array:
+    key = jnp.asarray(key) if not isinstance(key, jax.Array) else key
+    if jnp.issubdtype(key.dtype, jax.dtypes.prng_key):
+        return jax.random.key_data(key)
+    if key.shape != (2,) or key.dtype != jnp.uint32:
+        raise TypeError(f"key must be a PRNG key (jax.random.key or PRNGKey), got {key.dtype}{key.shape}")
+    return key
+
+
+def check_fitness_fn(fitness_fn: Callable, population_size: int, num_params: int, dtype) -> None:
+    """Eagerly check ``fitness_fn`` maps ``(P, n)`` floats to ``(P,)`` real numbers."""
+    if not callable(fitness_fn):
+        raise TypeError(f"fitness_fn must be callable, got {type(fitness_fn).__name__}")
+    spec = jax.ShapeDtypeStruct((population_size, num_params), dtype)
+    out = jax.eval_shape(fitness_fn, spec)
+    if not isinstance(out, jax.ShapeDtypeStruct):
+        raise TypeError(
+            f"fitness_fn must return one array of shape ({population_size},), got {type(out).__name__}"
+        )
+    if out.shape != (population_size,):
+        raise ValueError(
+            f"fitness_fn must map a ({population_size}, {num_params}) batch to shape "
+            f"({population_size},) (one reward per parameter vector), got {out.shape}"
+        )
+    if not (jnp.issubdtype(out.dtype, jnp.floating) or jnp.issubdtype(out.dtype, jnp.integer)):
+        raise TypeError(f"fitness_fn must return real numbers (float or int), got dtype {out.dtype}")
+
+
+def _broadcast_hyperparams(strategy: Strategy, hyperparams, num_runs: int):
+    if hyperparams is None:
+        hyperparams = strategy.default_hyperparams()
+    strategy.check_hyperparams(hyperparams)
+    out = []
+    for name, value in zip(hyperparams._fields, hyperparams):
+        arr = np.asarray(value, dtype=np.float64)
+        if arr.ndim == 0:
+            arr = np.full((num_runs,), arr)
+        elif arr.shape != (num_runs,):
+            raise ValueError(
+                f"hyperparameter {name} must be a scalar or have shape (num_runs,) = "
+                f"({num_runs},), got {arr.shape}"
+            )
+        out.append(arr)
+    return type(hyperparams)(*out)
+
+
+def _schedule(num_updates: int, num_log_points: int) -> list[int]:
+    """Chunk lengths: at most two distinct lengths (two compilations)."""
+    points = min(num_log_points, num_updates)
+    length = math.ceil(num_updates / points)
+    full, rest = divmod(num_updates, length)
+    return [length] * full + ([rest] if rest else [])
+
+
+def _make_chunk(strategy: Strategy, fitness_fn: Callable, sign: float):
+    """One run's chunk: ``lax.scan`` over updates, then the centre's value."""
+
+    def update(carry: _Carry, _):
+        key, key_ask = jax.random.split(carry.key)
+        population, ask_state = strategy.ask(key_ask, carry.state)
+        values = jnp.asarray(fitness_fn(population)).astype(population.dtype)
+        rewards = sign * values
+        finite = jnp.isfinite(rewards)
+        state = strategy.tell(carry.state, ask_state, rewards)
+        ranked = jnp.where(finite, rewards, -jnp.inf)
+        i = jnp.argmax(ranked)
+        better = ranked[i] > carry.best_reward
+        mean = jnp.sum(jnp.where(finite, rewards, 0.0)) / jnp.maximum(finite.sum(), 1)
+        new = _Carry(
+            state=state,
+            key=key,
+            best_reward=jnp.where(better, ranked[i], carry.best_reward),
+            best_params=jnp.where(better, population[i], carry.best_params),
+            num_nonfinite=carry.num_nonfinite + (~finite).sum(),
+        )
+        return new, mean
+
+    def chunk(carry: _Carry, length: int):
+        carry, means = jax.lax.scan(update, carry, None, length=length)
+        centre = strategy.center(carry.state)
+        centre_value = jnp.asarray(fitness_fn(centre[None]))[0].astype(centre.dtype)
+        return carry, (means.mean(), sign * centre_value)
+
+    return chunk
+
+
+def optimize(
+    strategy: Strategy,
+    fitness_fn: Callable[[Array], Array],
+    key,
+    *,
+    num_evaluations: int,
+    num_runs: int = 1,
+    maximize: bool = True,
+    hyperparams=None,
+    num_log_points: int = 200,
+    progress: bool = True,
+    checkpoint_path: str | None = None,
+    checkpoint_every: int = 10,
+    resume: bool = False,
+    shard_runs: bool = False,
+) -> OptimizeResult:
+    """Run ``num_runs`` independent optimisations of ``fitness_fn`` with ``strategy``.
+
+    Args:
+      strategy: a jpgpe strategy (PGPE, MPGPE, SysMPGPE, ES, ...).
+      fitness_fn: maps a ``(P, num_params)`` batch to ``(P,)`` values, jit-able.
+      key: PRNG key; run r uses an independent key derived from it.
+      num_evaluations: budget of fitness evaluations per run; the loop does
+        ``num_evaluations // strategy.population_size`` updates.
+      num_runs: independent runs, vmapped.
+      maximize: True to maximise ``fitness_fn`` (the paper's convention); False to minimise
+        it (the strategy then maximises −fitness; results stay in fitness units).
+      hyperparams: the strategy's hyperparameter NamedTuple; each leaf a scalar or a
+        ``(num_runs,)`` array of per-run values (a meta-parameter sweep in one call).
+      num_log_points: curve points to log (and chunks to run).
+      progress: show a progress bar.
+      checkpoint_path: write an atomic checkpoint here every ``checkpoint_every`` chunks
+        and at the end.
+      resume: continue from ``checkpoint_path`` if it exists (the result is identical to an
+        uninterrupted run).
+      shard_runs: spread the runs over all local devices (``num_runs`` must divide evenly).
+
+    Returns:
+      An :class:`OptimizeResult`.
+    """
+    if not isinstance(strategy, Strategy):
+        raise TypeError(f"strategy must be a jpgpe strategy (PGPE, MPGPE, SysMPGPE, ES), got {type(strategy).__name__}")
+    num_evaluations = validation.positive_int("num_evaluations", num_evaluations)
+    num_runs = validation.positive_int("num_runs", num_runs)
+    num_log_points = validation.positive_int("num_log_points", num_log_points)
+    checkpoint_every = validation.positive_int("checkpoint_every", checkpoint_every)
+    pop = strategy.population_size
+    if num_evaluations < pop:
+        raise ValueError(
+            f"num_evaluations={num_evaluations} is less than one update of {type(strategy).__name__} "
+            f"({pop} evaluations); allowed: num_evaluations >= {pop}"
+        )
+    if resume and checkpoint_path is None:
+        raise ValueError("resume=True needs a checkpoint_path")
+    devices = jax.local_devices()
+    if shard_runs and num_runs % len(devices):
+        raise ValueError(
+            f"shard_runs needs num_runs divisible by the {len(devices)} local devices, got {num_runs}"
+        )
+    hp = _broadcast_hyperparams(strategy, hyperparams, num_runs)
+    dtype = strategy.dtype or jnp.result_type(float)
+    check_fitness_fn(fitness_fn, pop, strategy.num_params, dtype)
+    sign = 1.0 if maximize else -1.0
+
+    schedule = _schedule(num_evaluations // pop, num_log_points)
+    init_keys, run_keys = jnp.split(jax.random.split(_raw_key(key), 2 * num_runs), 2)
+    states = jax.jit(jax.vmap(strategy.init))(init_keys, hp)
+    carry = _Carry(
+        state=states,
+        key=run_keys,
+        best_reward=jnp.full((num_runs,), -jnp.inf, dtype),
+        best_params=jnp.zeros((num_runs, strategy.num_params), dtype),
+        num_nonfinite=jnp.zeros((num_runs,), jnp.int32),
+    )
+    num_points = len(schedule)
+    logs = {
+        "mean_reward": np.full((num_runs, num_points), np.nan),
+        "center_reward": np.full((num_runs, num_points), np.nan),
+        "best_so_far": np.full((num_runs, num_points), np.nan),
+    }
+    done = 0
+    fingerprint = {
+        "strategy": repr(strategy),
+        "num_runs": num_runs,
+        "num_evaluations": num_evaluations,
+        "num_log_points": num_log_points,
+        "maximize": bool(maximize),
+        "hyperparams": {k: np.asarray(v).tolist() for k, v in zip(hp._fields, hp)},
+        "key": np.asarray(_raw_key(key)).tolist(),
+    }
+    if resume and os.path.exists(checkpoint_path):
+        (carry, logs), extra = ckpt.load(checkpoint_path, (carry, logs), fingerprint)
+        carry = jax.tree.map(jnp.asarray, carry)
+        done = int(extra["chunks_done"])
+    if shard_runs:
+        mesh = jax.sharding.Mesh(np.array(devices), ("runs",))
+        sharding = jax.sharding.NamedSharding(mesh, jax.sharding.PartitionSpec("runs"))
+        carry = jax.device_put(carry, sharding)
+
+    chunk = _make_chunk(strategy, fitness_fn, sign)
+    run_chunk = jax.jit(jax.vmap(chunk, in_axes=(0, None)), static_argnums=1)
+    evaluations = np.cumsum(np.asarray(schedule) * pop)
+    bar = tqdm(total=int(evaluations[-1]), initial=int(evaluations[done - 1]) if done else 0,
+               unit="eval", disable=not progress, desc=type(strategy).__name__, leave=False)
+    for i in range(done, num_points):
+        carry, (means, centre) = run_chunk(carry, schedule[i])
+        logs["mean_reward"][:, i] = sign * np.asarray(means)
+        logs["center_reward"][:, i] = sign * np.asarray(centre)
+        best = np.asarray(carry.best_reward)
+        logs["best_so_far"][:, i] = sign * best
+        bar.update(schedule[i] * pop)
+        bar.set_postfix(best=f"{sign * best.max():.6g}", refresh=False)
+        if checkpoint_path is not None and ((i + 1) % checkpoint_every == 0 or i + 1 == num_points):
+            ckpt.save(checkpoint_path, (carry, logs), fingerprint, {"chunks_done": i + 1})
+    bar.close()
+
+    return OptimizeResult(
+        best_reward=sign * np.asarray(carry.best_reward),
+        best_params=np.asarray(carry.best_params),
+        evaluations=evaluations,
+        mean_reward=logs["mean_reward"],
+        best_so_far=logs["best_so_far"],
+        center_reward=logs["center_reward"],
+        num_nonfinite=np.asarray(carry.num_nonfinite),
+        final_state=carry.state,
+        final_key=np.asarray(carry.key),
+    )
