@@ -1,0 +1,119 @@
+"""Swing-up and balance of one controller: angle, angular velocity and torque over time.
+
+By default the known balancing controller of tests/test_pendulum.py (found by random search
+with the analytic twin), simulated with both MJX and the analytic twin; ``--weights`` takes
+any other (w0,w1,w2), ``--from-fig7 DIR`` the best balancing final search centre of a Fig. 7
+result folder.
+
+    python experiments/pendulum_swingup.py
+    python experiments/pendulum_swingup.py --from-fig7 results/fig7_pendulum
+    python experiments/pendulum_swingup.py --quick
+"""
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+import numpy as np  # noqa: E402
+
+from experiments import common  # noqa: E402
+
+KNOWN_BALANCING = (-1.3669, 15.7276, 10.948)
+KNOWN_SPINNING = (1.0, 0.0, 20.0)
+
+
+def _weights_from_fig7(folder: Path):
+    best, src = None, None
+    for f in sorted(folder.glob("*_*.json")):
+        if f.name == "summary.json":
+            continue
+        s = json.loads(f.read_text())
+        for p, r in zip(s.get("final_center_params", []), s.get("final_center_return", [])):
+            if best is None or r > best[1]:
+                best, src = (p, r), f.name
+    if best is None:
+        raise SystemExit(f"no final_center_params in {folder}")
+    return tuple(best[0]), f"best final centre in {folder}/{src} (return {best[1]:g})"
+
+
+def main(argv=None):
+    parser = common.make_parser("pendulum_swingup", __doc__, runs=1, evaluations=1)
+    parser.add_argument("--weights", type=str, default=None,
+                        help="comma-separated w0,w1,w2 (default: the known balancing controller)")
+    parser.add_argument("--from-fig7", type=Path, default=None)
+    parser.add_argument("--steps", type=common.positive_int, default=None,
+                        help="episode length (default 2000)")
+    parser.add_argument("--float64", action="store_true")
+    args = common.parse_args(parser, argv, defaults={"steps": 2000}, quick={"steps": 300})
+    import jax
+    import jax.numpy as jnp
+    import mujoco
+
+    from jpgpe.tasks.pendulum import REWARD_ZONE, Pendulum
+
+    if args.float64:
+        jax.config.update("jax_enable_x64", True)
+    dtype = jnp.float64 if args.float64 else jnp.float32
+    if args.from_fig7 is not None:
+        w, source = _weights_from_fig7(args.from_fig7)
+    elif args.weights:
+        w = tuple(float(x) for x in args.weights.split(","))
+        if len(w) != 3:
+            parser.error("--weights needs 3 numbers")
+        source = "--weights"
+    else:
+        w, source = KNOWN_BALANCING, "known balancing controller (tests/test_pendulum.py)"
+    trajs, rows = {}, []
+    for sim in ("mjx", "analytic"):
+        task = Pendulum(simulator=sim, num_steps=args.steps, dtype=dtype)
+        tr = {k: np.asarray(v) for k, v in task.trajectory(np.array(w)).items()}
+        trajs[sim] = tr
+        rew = tr["reward"]
+        first = int(np.argmax(rew > 0)) if rew.any() else None
+        rows.append({"simulator": sim, "return": float(rew.sum()),
+                     "first_in_zone_s": None if first is None else float(tr["time"][first]),
+                     "turns": float(abs(tr["qpos"][-1]) / (2 * np.pi)),
+                     "max_abs_torque": float(np.abs(tr["torque"]).max())})
+    common.print_table(rows, title=f"controller {w} ({source})")
+    meta = common.metadata(args, mujoco=mujoco.__version__, dtype=jnp.dtype(dtype).name)
+    np.savez_compressed(Path(args.out) / "trajectory.npz",
+                        **{f"{sim}_{k}": v.astype(np.float32) for sim, tr in trajs.items()
+                           for k, v in tr.items()})
+    common.write_json(Path(args.out) / "summary.json",
+                      {"weights": list(w), "source": source, "rows": rows, "meta": meta})
+
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(3, 1, figsize=(10, 7.5), dpi=110, sharex=True)
+    styles = {"mjx": dict(lw=1.0), "analytic": dict(lw=0.8, ls="--")}
+    for sim, tr in trajs.items():
+        axes[0].plot(tr["time"], tr["angle"], label=sim, **styles[sim])
+        axes[1].plot(tr["time"], tr["omega"], **styles[sim])
+        axes[2].plot(tr["time"], tr["torque"], **styles[sim])
+    for y in (np.pi - REWARD_ZONE, -np.pi + REWARD_ZONE):
+        axes[0].axhline(y, color="r", lw=0.6, ls=":")
+    axes[0].axhspan(np.pi - REWARD_ZONE, np.pi, color="r", alpha=0.1, label="reward zone")
+    axes[0].axhspan(-np.pi, -np.pi + REWARD_ZONE, color="r", alpha=0.1)
+    axes[0].set_ylabel("angle (rad, 0 = down)")
+    axes[1].set_ylabel("omega (rad/s)")
+    axes[2].set_ylabel("torque (N m)")
+    axes[2].set_xlabel("time (s)")
+    axes[0].legend(fontsize=8, loc="lower right")
+    ret = ", ".join(f"{r['simulator']} {r['return']:g}" for r in rows)
+    axes[0].set_title(f"w = {tuple(round(x, 4) for x in w)}: return {ret} "
+                      f"({jnp.dtype(dtype).name})", fontsize=10)
+    for ax in axes:
+        ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(Path(args.out) / "swingup.png")
+    plt.close(fig)
+    return {"rows": rows, "out": str(args.out)}
+
+
+if __name__ == "__main__":
+    main()

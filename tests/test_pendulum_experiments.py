@@ -1,0 +1,110 @@
+"""Smoke tests of the pendulum experiment scripts: each runs in --quick mode into a tmp dir
+and its files are checked (shapes, finite values, runs counted, PNG header, metadata)."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+
+
+def _run(script, out, *extra):
+    cmd = [sys.executable, str(ROOT / script), "--quick", "--no-progress", "--seed", "3",
+           "--out", str(out), *extra]
+    proc = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-4000:]
+    return proc.stdout
+
+
+def _png(path):
+    assert path.read_bytes()[:8] == PNG_MAGIC
+    assert path.stat().st_size > 5000
+
+
+def _check_meta(meta):
+    assert meta["seed"] == 3 and meta["quick"] is True
+    assert meta["versions"]["jax"] and meta["mujoco"]
+    assert meta["machine"]["cpu"] and meta["machine"]["jax_backend"]
+    assert "--quick" in meta["command"]
+
+
+def test_fig7_quick(tmp_path):
+    _run("experiments/fig7_pendulum.py", tmp_path)
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    _check_meta(summary["meta"])
+    assert len(summary["rows"]) == 4  # 2 protocols x 2 algorithms
+    for proto in ("paper", "big"):
+        _png(tmp_path / f"fig7_{proto}.png")
+        for algo in ("sys_mpgpe", "pgpe"):
+            s = json.loads((tmp_path / f"{proto}_{algo}.json").read_text())
+            runs = s["runs"]
+            assert runs == 3
+            assert (s["num_balancing_center"] + s["num_spinning_center"]
+                    + s["num_other_center"]) == runs
+            assert len(s["final_center_params"]) == runs
+            assert np.all(np.isfinite(s["final_center_params"]))
+            assert s["threshold"] == pytest.approx(0.25 * summary["meta"]["task"]["num_steps"])
+            with np.load(tmp_path / f"{proto}_{algo}.npz") as z:
+                ev = z["evaluations"]
+                assert 1 <= ev.shape[0] <= 300
+                for k in ("best_so_far", "center_reward", "mean_reward"):
+                    assert z[k].shape == (runs, ev.shape[0])
+                    assert np.all(np.isfinite(z[k]))
+                    assert np.all((z[k] >= 0) & (z[k] <= summary["meta"]["task"]["num_steps"]))
+                assert np.all(np.diff(ev) > 0)
+                assert np.all(np.diff(z["best_so_far"], axis=1) >= 0)
+    big = json.loads((tmp_path / "big_pgpe.json").read_text())
+    assert big["population_size"] == 2 * big["num_pairs"] == 40
+
+
+def test_fig8_quick(tmp_path):
+    _run("experiments/fig8_pendulum_slice.py", tmp_path)
+    s = json.loads((tmp_path / "summary.json").read_text())
+    _check_meta(s["meta"])
+    n = s["grid"]
+    with np.load(tmp_path / "slice.npz") as z:
+        r = z["returns"]
+        assert r.shape == (n, n) and np.all(np.isfinite(r))
+        assert np.all((r >= 0) & (r <= s["num_steps"]))
+        assert float(r.max()) == s["max_return"]
+        assert z["angle_weight"].shape == (n,) and float(z["omega_weight"]) == 25.0
+    _png(tmp_path / "fig8.png")
+
+
+def test_swingup_quick(tmp_path):
+    _run("experiments/pendulum_swingup.py", tmp_path)
+    s = json.loads((tmp_path / "summary.json").read_text())
+    _check_meta(s["meta"])
+    assert len(s["weights"]) == 3 and {r["simulator"] for r in s["rows"]} == {"mjx", "analytic"}
+    with np.load(tmp_path / "trajectory.npz") as z:
+        for sim in ("mjx", "analytic"):
+            for k in ("angle", "omega", "torque", "reward"):
+                assert z[f"{sim}_{k}"].shape == (300,) and np.all(np.isfinite(z[f"{sim}_{k}"]))
+            assert np.all(np.abs(z[f"{sim}_angle"]) <= np.pi + 1e-6)
+    _png(tmp_path / "swingup.png")
+
+
+def test_explore_quick(tmp_path):
+    _run("experiments/pendulum_explore.py", tmp_path)
+    s = json.loads((tmp_path / "summary.json").read_text())
+    _check_meta(s["meta"])
+    assert len(s["rows"]) == 3
+    for v in s["variants"].values():
+        assert v["reversals_bang_bang"] >= 1
+        assert len(v["top5_weights"]) == 5 and 0 <= v["best_fraction"] <= 1
+
+
+def test_bench_quick(tmp_path):
+    out = _run("benchmarks/bench_pendulum.py", tmp_path)
+    assert "steps_per_s" in out
+    s = json.loads((tmp_path / "bench.json").read_text())
+    assert s["meta"]["versions"]["jax"] and s["meta"]["mujoco"]
+    assert {r["simulator"] for r in s["rows"]} == {"mjx", "analytic"}
+    for r in s["rows"]:
+        assert r["run_s_median"] > 0 and r["compile_s"] > 0
+        assert r["steps_per_s"] == pytest.approx(r["histories_per_s"] * r["steps"])
