@@ -7,7 +7,7 @@ Every figure script follows the same shape::
     meta = common.metadata(args)                    # command line, versions, machine, date
     res = jpgpe.optimize(...)
     summary = common.save_run(args.out, "sys_mpgpe", res, meta, threshold=..., maximize=True)
-    common.plot_curves(args.out / "fig2.png", {"SyS-MPGPE": res, ...}, ...)
+    common.plot_curves(args.out / "fig2.png", {"SyS-MPGPE": res, ...}, hline=...)
     common.print_table(rows)
 
 and exposes ``main(argv=None) -> dict`` so ``experiments/reproduce.py`` can run it and
@@ -37,12 +37,15 @@ import platform
 import shlex
 import subprocess
 import sys
+import time
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
 import numpy as np
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
+if str(REPO_ROOT) not in sys.path:  # scripts run as ``python experiments/figX.py``
+    sys.path.insert(0, str(REPO_ROOT))
 RESULTS_ROOT = REPO_ROOT / "results"
 
 CURVES = ("best_so_far", "center_reward", "mean_reward")
@@ -126,14 +129,16 @@ def make_parser(experiment: str, description: str | None = None, *, runs: int,
 
 
 def parse_args(parser: argparse.ArgumentParser, argv: Sequence[str] | None = None, *,
+               defaults: Mapping[str, Any] | None = None,
                quick: Mapping[str, Any] | None = None) -> argparse.Namespace:
     """Parse, fill defaults (the ``quick`` values under --quick), resolve and create --out.
 
-    Options left unset on the command line take the paper's default, or the value in
-    ``quick`` when --quick is given; an explicit option always wins.
+    Options left unset (``None``) on the command line take the paper's default (those given
+    to :func:`make_parser` and ``defaults``), or the value in ``quick`` when --quick is
+    given; an explicit option always wins.
     """
     args = parser.parse_args(None if argv is None else list(argv))
-    defaults = dict(args._defaults)
+    defaults = {**args._defaults, **(defaults or {})}
     del args._defaults
     if args.quick and quick:
         defaults.update(quick)
@@ -344,6 +349,40 @@ def save_run(out_dir: Path | str, name: str, result: Any, meta: Mapping[str, Any
     return summary
 
 
+def run_and_save(args: argparse.Namespace, name: str, strategy: Any, fitness_fn: Any, *,
+                 key: Any, meta: Mapping[str, Any], maximize: bool = True,
+                 threshold: float | None = None, hyperparams: Any = None,
+                 runs: int | None = None, evaluations: int | None = None,
+                 extra: Mapping[str, Any] | None = None) -> tuple[Any, dict[str, Any]]:
+    """Run ``jpgpe.optimize`` once (all runs vmapped) and :func:`save_run` its curves.
+
+    ``runs``/``evaluations`` default to ``args.runs``/``args.evaluations``. The summary gets
+    the strategy's description, its population size and the wall-clock time (compilation
+    included). Returns ``(result, summary)``.
+    """
+    import jax
+    import jpgpe
+
+    runs = args.runs if runs is None else runs
+    evaluations = args.evaluations if evaluations is None else evaluations
+    if progress_enabled(args):
+        print(f"[{args.experiment}] {name}: {strategy!r}, {runs} runs x {evaluations:g} "
+              f"evaluations", flush=True)
+    t0 = time.perf_counter()
+    res = jpgpe.optimize(strategy, fitness_fn, key, num_evaluations=evaluations,
+                         num_runs=runs, maximize=maximize, hyperparams=hyperparams,
+                         num_log_points=args.log_points, progress=progress_enabled(args))
+    jax.block_until_ready(res.best_reward)
+    wall = time.perf_counter() - t0
+    total = float(np.asarray(res.evaluations)[-1]) * runs
+    info = {"strategy": repr(strategy), "population_size": int(strategy.population_size),
+            "wall_s": round(wall, 3), "evaluations_per_s": total / max(wall, 1e-9)}
+    info.update(extra or {})
+    summary = save_run(args.out, name, res, meta, threshold=threshold, maximize=maximize,
+                       extra=info)
+    return res, summary
+
+
 def load_run(out_dir: Path | str, name: str) -> dict[str, Any]:
     """Read back what :func:`save_run` wrote: curves (dict of arrays) and summary."""
     out_dir = Path(out_dir)
@@ -357,7 +396,12 @@ def load_run(out_dir: Path | str, name: str) -> dict[str, Any]:
 # --------------------------------------------------------------------------- plots & tables
 
 
-def plot_curves(path: Path | str, runs: Mapping[str, Any], *, key: str = "best_so_far",
+CURVE_TITLES = {"best_so_far": "best sample so far", "center_reward": "search centre",
+                "mean_reward": "mean sample reward"}
+
+
+def plot_curves(path: Path | str, runs: Mapping[str, Any], *,
+                keys: str | Sequence[str] = ("center_reward", "best_so_far"),
                 title: str = "", ylabel: str = "reward", hline: float | None = None,
                 hline_label: str = "optimum", logy: bool = False, minmax: bool = True,
                 legend_loc: str = "best") -> Path:
@@ -365,37 +409,41 @@ def plot_curves(path: Path | str, runs: Mapping[str, Any], *, key: str = "best_s
 
     Args:
       path: PNG file to write.
-      runs: label -> OptimizeResult or curves dict (each with ``evaluations`` and ``key``).
-      key: which curve to plot (best_so_far, center_reward, mean_reward).
+      runs: label -> OptimizeResult or curves dict (each with ``evaluations`` and the keys).
+      keys: the curve(s) to plot, one panel each (best_so_far, center_reward, mean_reward).
       hline: draw a horizontal reference line (e.g. the known optimum).
-      logy: logarithmic y axis (minimisation plots).
+      logy: symmetric-log y axis (minimisation plots).
     """
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(7, 4.5), dpi=110)
+    keys = (keys,) if isinstance(keys, str) else tuple(keys)
+    fig, axes = plt.subplots(1, len(keys), figsize=(6.2 * len(keys), 4.5), dpi=100,
+                             squeeze=False)
     colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
-    for i, (label, res) in enumerate(runs.items()):
-        c = curves_of(res)
-        x = c["evaluations"].astype(float)
-        y = np.atleast_2d(c[key]).astype(float)
-        color = colors[i % len(colors)]
-        mean, std = y.mean(0), y.std(0)
-        ax.plot(x, mean, color=color, lw=1.6, label=f"{label} (n={y.shape[0]})")
-        ax.fill_between(x, mean - std, mean + std, color=color, alpha=0.2, lw=0)
-        if minmax and y.shape[0] > 1:
-            ax.plot(x, y.min(0), color=color, lw=0.8, ls="--")
-            ax.plot(x, y.max(0), color=color, lw=0.8, ls="--")
-    if hline is not None:
-        ax.axhline(hline, color="k", lw=0.8, ls=":", label=hline_label)
-    if logy:
-        ax.set_yscale("symlog", linthresh=1.0)
-    ax.set_xlabel("evaluations")
-    ax.set_ylabel(ylabel)
-    ax.set_title(title, fontsize=10)
-    ax.grid(alpha=0.3)
-    ax.legend(loc=legend_loc, fontsize=8)
+    for ax, key in zip(axes[0], keys):
+        for i, (label, res) in enumerate(runs.items()):
+            c = curves_of(res)
+            x = c["evaluations"].astype(float)
+            y = np.atleast_2d(c[key]).astype(float)
+            color = colors[i % len(colors)]
+            mean, std = y.mean(0), y.std(0)
+            ax.plot(x, mean, color=color, lw=1.6, label=f"{label} (n={y.shape[0]})")
+            ax.fill_between(x, mean - std, mean + std, color=color, alpha=0.2, lw=0)
+            if minmax and y.shape[0] > 1:
+                ax.plot(x, y.min(0), color=color, lw=0.7, ls="--")
+                ax.plot(x, y.max(0), color=color, lw=0.7, ls="--")
+        if hline is not None:
+            ax.axhline(hline, color="k", lw=0.8, ls=":", label=hline_label)
+        if logy:
+            ax.set_yscale("symlog", linthresh=1.0)
+        ax.set_xlabel("evaluations")
+        ax.set_ylabel(ylabel)
+        ax.set_title(f"{title} — {CURVE_TITLES.get(key, key)}" if title else
+                     CURVE_TITLES.get(key, key), fontsize=10)
+        ax.grid(alpha=0.3)
+        ax.legend(loc=legend_loc, fontsize=7)
     fig.tight_layout()
     path = Path(path)
     fig.savefig(path)
