@@ -15,6 +15,7 @@ from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from . import validation
 from .strategy import Strategy
@@ -29,13 +30,16 @@ class ESHyperparams(NamedTuple):
       init_step: initial mutation strength of every parameter (> 0).
       tau_global: τ', the learning rate of the shared log-normal factor (>= 0).
       tau_local: τ, the learning rate of the per-parameter factors (>= 0).
-      min_step: floor of the mutation strengths (> 0).
+      min_step, max_step: bounds of the mutation strengths (0 < min_step < max_step); the
+        upper bound keeps a log-normal random walk of the strengths (as under pure noise)
+        finite.
     """
 
     init_step: Any
     tau_global: Any
     tau_local: Any
     min_step: Any
+    max_step: Any
 
 
 class ESState(NamedTuple):
@@ -63,7 +67,8 @@ class ES(Strategy):
       num_offspring: λ > μ (static); the population of every ``ask`` is ``(λ, n)``.
       init_step: initial step size (None: the interval's width/√12).
       tau_global, tau_local: None for Schwefel's defaults 1/√(2n) and 1/√(2√n).
-      min_step: floor of the step sizes.
+      min_step, max_step: bounds of the step sizes (None for max_step: 10× the interval's
+        width).
       recombination: ``"none"`` (each offspring mutates one parent) or ``"intermediate"``
         (each offspring starts from the mean of all parents, steps from their geometric mean).
     """
@@ -72,7 +77,7 @@ class ES(Strategy):
 
     def __init__(self, num_params, init_interval=(-1.0, 1.0), *, num_parents=15,
                  num_offspring=100, init_step=None, tau_global=None, tau_local=None,
-                 min_step=1e-10, recombination="none", dtype=None):
+                 min_step=1e-10, max_step=None, recombination="none", dtype=None):
         super().__init__(num_params, init_interval, dtype)
         self.num_parents = validation.positive_int("num_parents", num_parents)
         self.num_offspring = validation.positive_int("num_offspring", num_offspring)
@@ -92,6 +97,7 @@ class ES(Strategy):
             tau_global=1.0 / math.sqrt(2.0 * n) if tau_global is None else tau_global,
             tau_local=1.0 / math.sqrt(2.0 * math.sqrt(n)) if tau_local is None else tau_local,
             min_step=min_step,
+            max_step=10.0 * (high - low) if max_step is None else max_step,
         )
         self.check_hyperparams(hp)
         self._default_hyperparams = hp
@@ -101,6 +107,9 @@ class ES(Strategy):
         validation.non_negative("tau_global", hp.tau_global)
         validation.non_negative("tau_local", hp.tau_local)
         validation.positive("min_step", hp.min_step)
+        validation.positive("max_step", hp.max_step)
+        if np.any(np.asarray(hp.min_step) >= np.asarray(hp.max_step)):
+            raise ValueError(f"min_step must be < max_step, got {hp.min_step!r} >= {hp.max_step!r}")
 
     def _describe(self):
         return {**super()._describe(), "num_parents": self.num_parents,
@@ -143,7 +152,7 @@ class ES(Strategy):
         shared = jax.random.normal(key_g, (lam, 1), dtype)
         local = jax.random.normal(key_l, (lam, n), dtype)
         steps = base_s * jnp.exp(hp.tau_global * shared + hp.tau_local * local)
-        steps = jnp.maximum(steps, hp.min_step)
+        steps = jnp.clip(steps, hp.min_step, hp.max_step)
         offspring = base_x + steps * jax.random.normal(key_x, (lam, n), dtype)
         return offspring, ESAsk(offspring, steps)
 

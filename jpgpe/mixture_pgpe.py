@@ -21,6 +21,7 @@ from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 import optax
 
 from . import distributions as dist
@@ -189,8 +190,8 @@ class MixturePGPE(Strategy):
         validation.positive("lr_sigma", hp.lr_sigma)
         validation.positive("lr_pi", hp.lr_pi)
         validation.in_unit_interval("baseline_decay", hp.baseline_decay)
-        validation._as_numbers("max_reward", hp.max_reward)
-        if jnp.any(jnp.isinf(jnp.asarray(hp.max_reward))):
+
+        if np.any(np.isinf(validation._as_numbers("max_reward", hp.max_reward))):
             raise ValueError(f"max_reward must be finite (or None/NaN for 'best seen'), got {hp.max_reward!r}")
         validation._as_numbers("min_factor", hp.min_factor)
 

@@ -45,15 +45,18 @@ def clipup(max_speed: float = 2.0, momentum: float = 0.9) -> optax.GradientTrans
     validation.positive("max_speed", max_speed)
     validation.in_unit_interval("momentum", momentum)
 
+    def tree_norm(tree):
+        return jnp.sqrt(sum(jnp.sum(jnp.square(x)) for x in jax.tree.leaves(tree)))
+
     def init(params):
         return ClipUpState(jax.tree.map(jnp.zeros_like, params))
 
     def update(grads, state, params=None):
         del params
-        norm = optax.global_norm(grads)
+        norm = tree_norm(grads)
         unit = jax.tree.map(lambda g: g / jnp.where(norm > 0, norm, 1.0), grads)
         velocity = jax.tree.map(lambda v, g: momentum * v - g, state.velocity, unit)
-        speed = optax.global_norm(velocity)
+        speed = tree_norm(velocity)
         scale = jnp.minimum(1.0, max_speed / jnp.where(speed > 0, speed, 1.0))
         velocity = jax.tree.map(lambda v: v * scale, velocity)
         return velocity, ClipUpState(velocity)

@@ -1,0 +1,224 @@
+"""One contract for every strategy: jit, vmap over runs and hyperparameters, determinism,
+invariants over long random-reward runs, optax drop-ins, the non-finite policy."""
+import jax
+import jax.numpy as jnp
+import numpy as np
+import optax
+import pytest
+
+import jpgpe
+from jpgpe import distributions as dist
+
+N = 6
+
+# name -> constructor of a small instance; every strategy of jpgpe.STRATEGIES appears here
+REGISTRY = {
+    "PGPE": lambda **kw: jpgpe.PGPE(N, (-2.0, 2.0), num_pairs=3, **kw),
+    "PGPE-baseline": lambda **kw: jpgpe.PGPE(N, (-2.0, 2.0), sampling="baseline", num_samples=3, **kw),
+    "MPGPE": lambda **kw: jpgpe.MPGPE(N, (-2.0, 2.0), num_components=4, num_samples=3, **kw),
+    "SysMPGPE": lambda **kw: jpgpe.SysMPGPE(N, (-2.0, 2.0), num_components=4, num_pairs=3, **kw),
+    "ES": lambda **kw: jpgpe.ES(N, (-2.0, 2.0), num_parents=3, num_offspring=8, **kw),
+}
+LR_FIELD = {"ES": "init_step"}
+
+
+def test_registry_covers_every_strategy():
+    built = {type(make()).__name__ for make in REGISTRY.values()}
+    assert built >= set(jpgpe.STRATEGIES)
+
+
+def sphere(x):
+    return -jnp.sum((x - 0.7) ** 2, axis=-1)
+
+
+def run_updates(strategy, key, num_updates, hyperparams=None, fitness=sphere):
+    """Plain ask/tell loop as a scan; returns the final state."""
+    state = strategy.init(jax.random.fold_in(key, 0), hyperparams)
+
+    def step(state, k):
+        pop, ask = strategy.ask(k, state)
+        return strategy.tell(state, ask, fitness(pop)), None
+
+    state, _ = jax.lax.scan(step, state, jax.random.split(key, num_updates))
+    return state
+
+
+@pytest.fixture(params=sorted(REGISTRY))
+def name(request):
+    return request.param
+
+
+def leaves_equal(a, b):
+    for x, y in zip(jax.tree.leaves(a), jax.tree.leaves(b)):
+        np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
+
+
+def test_ask_shapes_and_tell_under_jit(name):
+    s = REGISTRY[name]()
+    state = jax.jit(s.init)(jax.random.key(0))
+    pop, ask = jax.jit(s.ask)(jax.random.key(1), state)
+    assert pop.shape == (s.population_size, N)
+    new = jax.jit(s.tell)(state, ask, sphere(pop))
+    assert jax.tree.structure(new) == jax.tree.structure(state)
+    assert s.center(new).shape == (N,)
+
+
+def test_same_seed_same_result_and_seed_matters(name):
+    s = REGISTRY[name]()
+    f = jax.jit(lambda k: run_updates(s, k, 50))
+    a, b, c = f(jax.random.key(3)), f(jax.random.key(3)), f(jax.random.key(4))
+    leaves_equal(a, b)
+    assert not np.array_equal(np.asarray(s.center(a)), np.asarray(s.center(c)))
+
+
+def test_vmapped_runs_equal_runs_one_by_one(name):
+    s = REGISTRY[name]()
+    keys = jax.random.split(jax.random.key(5), 3)
+    f = jax.jit(lambda k: run_updates(s, k, 10))
+    batched = jax.vmap(f)(keys)
+    for i, k in enumerate(keys):
+        single = f(k)
+        for x, y in zip(jax.tree.leaves(batched), jax.tree.leaves(single)):
+            np.testing.assert_allclose(np.asarray(x)[i], np.asarray(y), rtol=1e-5, atol=1e-6)
+
+
+def test_vmap_over_learning_rates_is_one_sweep(name):
+    s = REGISTRY[name]()
+    field = LR_FIELD.get(name, "lr_mu")
+    values = jnp.array([0.05, 0.1, 0.4])
+    hp = s.default_hyperparams()
+    hps = hp._replace(**{field: values}, **{f: jnp.full(3, v) for f, v in hp._asdict().items() if f != field})
+    key = jax.random.key(6)
+    one_run = jax.jit(lambda h: run_updates(s, key, 20, h))
+    swept = jax.jit(jax.vmap(lambda h: run_updates(s, key, 20, h)))(hps)
+    for i, v in enumerate(values):
+        single = one_run(hp._replace(**{field: float(v)}))
+        np.testing.assert_allclose(np.asarray(s.center(jax.tree.map(lambda x: x[i], swept))),
+                                   np.asarray(s.center(single)), rtol=1e-5, atol=1e-6)
+    centres = np.asarray(jax.vmap(s.center)(swept))
+    assert not np.allclose(centres[0], centres[2])  # the hyperparameter reached the update
+
+
+@pytest.mark.parametrize("name", ["PGPE", "PGPE-baseline", "MPGPE", "SysMPGPE"])
+def test_invariants_after_many_updates_on_random_rewards(name):
+    """10^4 updates with heavy-tailed random rewards: π on the simplex, σ > 0, all finite."""
+    s = REGISTRY[name](lr_mu=0.3, lr_sigma=0.3, lr_pi=0.3)
+
+    def noise(pop):
+        k = jax.random.fold_in(jax.random.key(9), jnp.sum(jnp.abs(pop) * 1e3).astype(jnp.int32))
+        return jax.random.cauchy(k, pop.shape[:1]) * 100.0
+
+    state = jax.jit(lambda k: run_updates(s, k, 10_000, fitness=noise))(jax.random.key(7))
+    mix = state.mixture
+    assert int(state.num_updates) == 10_000
+    for leaf in jax.tree.leaves((mix, state.opt_state, state.baseline, state.best_reward)):
+        assert np.all(np.isfinite(np.asarray(leaf, np.float64)))
+    assert np.all(np.asarray(mix.stds) > 0)
+    w = np.asarray(mix.weights)
+    assert np.all(w >= 0) and np.allclose(w.sum(0), 1.0, atol=1e-5)
+
+
+def test_es_invariants_after_many_updates():
+    s = REGISTRY["ES"]()
+    noise = lambda pop: jax.random.normal(jax.random.key(0), pop.shape[:1]) + pop[:, 0] * 0
+    state = jax.jit(lambda k: run_updates(s, k, 10_000, fitness=noise))(jax.random.key(8))
+    assert np.all(np.isfinite(np.asarray(state.parents)))
+    assert np.all(np.asarray(state.steps) > 0)
+
+
+@pytest.mark.parametrize("optimizer", [optax.adam(1.0), jpgpe.clipup(max_speed=2.0), optax.sgd(1.0, momentum=0.5)])
+@pytest.mark.parametrize("name", ["PGPE", "SysMPGPE", "MPGPE"])
+def test_optax_transformations_are_drop_in(name, optimizer):
+    s = REGISTRY[name](optimizer=optimizer, lr_mu=0.05, lr_sigma=0.02, lr_pi=0.02)
+    start = s.init(jax.random.key(0))
+    state = jax.jit(lambda k: run_updates(s, k, 300))(jax.random.key(1))
+    before = float(sphere(s.center(start)[None])[0])
+    after = float(sphere(s.center(state)[None])[0])
+    assert np.isfinite(after) and after > before
+    assert np.all(np.asarray(state.mixture.stds) > 0)
+
+
+def test_default_optimizer_is_the_papers_plain_step():
+    """One symmetric PGPE update by hand (Eq. 14-16 with m = best seen) vs the strategy."""
+    s = jpgpe.PGPE(3, (-1.0, 1.0), lr_mu=0.2, lr_sigma=0.1, baseline_decay=0.9)
+    state = s.init(jax.random.key(0))
+    state = state._replace(baseline=jnp.asarray(1.0), num_updates=jnp.asarray(5),
+                           best_reward=jnp.asarray(4.0))
+    pop, ask = s.ask(jax.random.key(1), state)
+    rp, rm = 3.0, 2.0
+    new = s.tell(state, ask, jnp.array([rp, rm]))
+    mu, sd = np.asarray(state.mixture.means[0]), np.asarray(state.mixture.stds[0])
+    eps = np.asarray(ask.perturbations[0])
+    m, b = 4.0, 1.0
+    f_mu = (rp - rm) / (2 * m - rp - rm)
+    f_sp = ((rp + rm) / 2 - b) / (m - b)
+    np.testing.assert_allclose(new.mixture.means[0], mu + 0.2 * f_mu * eps, rtol=1e-6)
+    np.testing.assert_allclose(new.mixture.stds[0], sd + 0.1 * f_sp * (eps**2 - sd**2) / sd, rtol=1e-6)
+    np.testing.assert_allclose(new.baseline, 0.9 * b + 0.1 * (rp + rm) / 2, rtol=1e-6)
+
+
+def test_sys_mpgpe_updates_only_the_chosen_components():
+    s = jpgpe.SysMPGPE(4, (-1.0, 1.0), num_components=5)
+    state = s.init(jax.random.key(0))._replace(num_updates=jnp.asarray(3), baseline=jnp.asarray(0.0))
+    pop, ask = s.ask(jax.random.key(2), state)
+    new = s.tell(state, ask, jnp.array([2.0, 1.0]))
+    changed = np.asarray(new.mixture.means != state.mixture.means)
+    chosen = np.asarray(dist.component_mask(ask.components, 5))[0]
+    np.testing.assert_array_equal(changed, chosen)
+    # π of the chosen component grew (positive factor) and every column still sums to 1
+    w_old, w_new = np.asarray(state.mixture.weights), np.asarray(new.mixture.weights)
+    assert np.all(w_new[chosen] > w_old[chosen])
+    np.testing.assert_allclose(w_new.sum(0), 1.0, rtol=1e-6)
+
+
+def test_mpgpe_update_is_eq17_with_exact_responsibilities():
+    with jax.enable_x64(True):
+        s = jpgpe.MPGPE(3, (-1.0, 1.0), num_components=4, lr_mu=0.1, lr_sigma=0.05, lr_pi=0.02,
+                        min_weight=0.0, dtype=jnp.float64)
+        state = s.init(jax.random.key(0))._replace(
+            num_updates=jnp.asarray(2), baseline=jnp.asarray(1.0), best_reward=jnp.asarray(3.0))
+        pop, ask = s.ask(jax.random.key(1), state)
+        r = 2.0
+        new = s.tell(state, ask, jnp.array([r]))
+        mix = state.mixture
+        l = np.asarray(dist.responsibilities(mix, pop[0]))
+        f = (r - 1.0) / (3.0 - 1.0)
+        th, mu, sd, w = np.asarray(pop[0]), np.asarray(mix.means), np.asarray(mix.stds), np.asarray(mix.weights)
+        np.testing.assert_allclose(new.mixture.means, mu + 0.1 * f * l * (th - mu), rtol=1e-12)
+        np.testing.assert_allclose(new.mixture.stds, sd + 0.05 * f * l * ((th - mu) ** 2 - sd**2) / sd, rtol=1e-12)
+        w_new = w + 0.02 * f * l
+        np.testing.assert_allclose(new.mixture.weights, w_new / w_new.sum(0), rtol=1e-12)
+
+
+@pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
+def test_nonfinite_rewards_count_as_worst_of_batch(name, bad):
+    s = REGISTRY[name]()
+    state = run_updates(s, jax.random.key(0), 3)
+    pop, ask = s.ask(jax.random.key(1), state)
+    r = np.asarray(sphere(pop))
+    dirty = r.copy()
+    dirty[1] = bad
+    clean = r.copy()
+    clean[1] = np.delete(r, 1).min()
+    a = s.tell(state, ask, jnp.asarray(dirty))
+    b = s.tell(state, ask, jnp.asarray(clean))
+    leaves_equal(a, b)
+    for leaf in jax.tree.leaves(a._replace(hyperparams=None)):
+        assert np.all(np.isfinite(np.asarray(leaf, np.float64)))
+
+
+def test_all_nonfinite_batch_leaves_state_unchanged(name):
+    s = REGISTRY[name]()
+    state = run_updates(s, jax.random.key(0), 3)
+    pop, ask = s.ask(jax.random.key(1), state)
+    new = s.tell(state, ask, jnp.full((s.population_size,), jnp.nan))
+    leaves_equal(new, state)
+
+
+def test_thousands_of_pairs_work():
+    s = jpgpe.SysMPGPE(50, (-5.12, 5.12), num_pairs=5000)
+    state = s.init(jax.random.key(0))
+    pop, ask = jax.jit(s.ask)(jax.random.key(1), state)
+    assert pop.shape == (10_000, 50)
+    new = jax.jit(s.tell)(state, ask, sphere(pop))
+    assert np.all(np.isfinite(np.asarray(new.mixture.means)))
