@@ -1,0 +1,73 @@
+"""Optional comparison curves from evosax's PGPE and SNES for Figs. 3/4 (``--compare``).
+
+evosax is not a dependency of jpgpe: ``pip install jpgpe[compare]``. This module imports
+it only when :func:`run` is called. evosax minimises fitness, jpgpe maximises reward; the
+curves returned here are in the fitness function's own units, like ``jpgpe.optimize``'s.
+
+Written against the evosax 0.2 interface (``Strategy(population_size, solution)``,
+``default_params``, ``init(key, mean, params)``, ``ask(key, state, params)``,
+``tell(key, population, fitness, state, params)``).
+"""
+from __future__ import annotations
+
+
+def run(which: str, n: int, fitness_fn, key, *, runs: int, evaluations: int, population: int,
+        maximize: bool, log_points: int, box=(-5.12, 5.12)):
+    """Run evosax's ``which`` ("PGPE" or "SNES"): ``runs`` vmapped runs, curves at log points.
+
+    Returns ``(curves, info)``: curves like :func:`experiments.common.curves_of` returns
+    (``evaluations``, ``best_so_far``, ``center_reward``, ``mean_reward``, ``best_reward``),
+    info a dict describing the strategy.
+    """
+    import jax
+    import jax.numpy as jnp
+    import numpy as np
+
+    try:
+        from evosax.algorithms import PGPE, SNES
+    except ImportError as e:  # pragma: no cover - depends on the environment
+        raise ImportError("--compare needs evosax >= 0.2: pip install jpgpe[compare]") from e
+
+    cls = {"PGPE": PGPE, "SNES": SNES}[which]
+    strategy = cls(population_size=population, solution=jnp.zeros(n))
+    params = strategy.default_params
+    generations = max(1, evaluations // population)
+    log_points = max(1, min(log_points, generations))
+    per_chunk = generations // log_points
+    generations = per_chunk * log_points
+    sign = -1.0 if maximize else 1.0  # evosax minimises sign * f
+
+    def one_run(key):
+        key, k_init, k_mean = jax.random.split(key, 3)
+        mean = jax.random.uniform(k_mean, (n,), minval=box[0], maxval=box[1])
+        state = strategy.init(k_init, mean, params)
+
+        def generation(carry, _):
+            state, key, best = carry
+            key, k_ask, k_tell = jax.random.split(key, 3)
+            pop, state = strategy.ask(k_ask, state, params)
+            f = fitness_fn(pop)
+            state, _ = strategy.tell(k_tell, pop, sign * f, state, params)
+            best = jnp.maximum(best, jnp.max(-sign * f))  # in "larger is better" units
+            return (state, key, best), jnp.mean(f)
+
+        def chunk(carry, _):
+            carry, means = jax.lax.scan(generation, carry, None, length=per_chunk)
+            state = carry[0]
+            center = fitness_fn(state.mean[None])[0]
+            return carry, (-sign * carry[2], center, jnp.mean(means))
+
+        init = (state, key, jnp.asarray(-jnp.inf))
+        _, (best, center, mean_f) = jax.lax.scan(chunk, init, None, length=log_points)
+        return best, center, mean_f
+
+    keys = jax.random.split(key, runs)
+    best, center, mean_f = jax.jit(jax.vmap(one_run))(keys)
+    evals = np.arange(1, log_points + 1) * per_chunk * population
+    best = np.asarray(best)
+    curves = {"evaluations": evals, "best_so_far": best, "center_reward": np.asarray(center),
+              "mean_reward": np.asarray(mean_f), "best_reward": best[:, -1]}
+    info = {"strategy": f"evosax.{which}(population_size={population})",
+            "population_size": population, "generations": generations,
+            "note": "evosax defaults (fitness shaping, optimiser) unchanged"}
+    return curves, info
