@@ -231,7 +231,7 @@ def optimize(
         "num_evaluations": num_evaluations,
         "num_log_points": num_log_points,
         "maximize": bool(maximize),
-        "hyperparams": {k: np.asarray(v).tolist() for k, v in zip(hp._fields, hp)},
+        "hyperparams": {k: [float(x).hex() for x in v] for k, v in zip(hp._fields, hp)},
         "key": np.asarray(_raw_key(key)).tolist(),
     }
     if resume and os.path.exists(checkpoint_path):

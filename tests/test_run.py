@@ -1,0 +1,256 @@
+"""jpgpe.optimize: shapes, sign convention, per-run hyperparameters, checkpoints, behaviour."""
+import os
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import jpgpe
+
+
+def sphere_max(x):  # maximum 0 at x = 1
+    return -jnp.sum((x - 1.0) ** 2, axis=-1)
+
+
+def sphere_min(x):  # minimum 3 at x = -1
+    return 3.0 + jnp.sum((x + 1.0) ** 2, axis=-1)
+
+
+def test_result_shapes_and_budget():
+    s = jpgpe.SysMPGPE(5, (-3.0, 3.0), num_components=3, num_pairs=2)
+    res = jpgpe.optimize(s, sphere_max, jax.random.key(0), num_evaluations=1003, num_runs=3,
+                         num_log_points=7, progress=False)
+    updates = 1003 // 4
+    assert res.evaluations[-1] == updates * 4 and len(res.evaluations) == res.mean_reward.shape[1]
+    assert len(res.evaluations) <= 7 and np.all(np.diff(res.evaluations) > 0)
+    assert res.best_reward.shape == (3,) and res.best_params.shape == (3, 5)
+    for curve in (res.mean_reward, res.best_so_far, res.center_reward):
+        assert curve.shape == (3, len(res.evaluations)) and np.all(np.isfinite(curve))
+    assert np.all(np.diff(res.best_so_far, axis=1) >= 0)
+    np.testing.assert_allclose(res.best_so_far[:, -1], res.best_reward)
+    # best_params really scores best_reward
+    np.testing.assert_allclose(np.asarray(sphere_max(res.best_params)), res.best_reward, rtol=1e-5)
+    assert int(np.asarray(res.final_state.num_updates)[0]) == updates
+
+
+@pytest.mark.parametrize("name", sorted(jpgpe.STRATEGIES))
+def test_minimize_reports_fitness_units(name):
+    kwargs = {"ES": dict(num_parents=4, num_offspring=20)}.get(name, {})
+    if name in ("MPGPE", "SysMPGPE"):
+        kwargs["num_components"] = 3
+    s = jpgpe.STRATEGIES[name](4, (-3.0, 3.0), **kwargs)
+    res = jpgpe.optimize(s, sphere_min, jax.random.key(1), num_evaluations=4000, num_runs=2,
+                         maximize=False, num_log_points=5, progress=False)
+    assert np.all(res.best_reward >= 3.0)  # the lowest value found, never below the minimum
+    assert np.all(np.diff(res.best_so_far, axis=1) <= 0)  # best-so-far only falls
+    np.testing.assert_allclose(np.asarray(sphere_min(res.best_params)), res.best_reward, rtol=1e-5)
+    assert np.all(res.best_reward < res.mean_reward[:, 0])  # it did improve on the start
+
+
+def test_per_run_hyperparams_equal_separate_calls():
+    s = jpgpe.SysMPGPE(4, (-3.0, 3.0), num_components=3)
+    lrs = np.array([0.05, 0.2])
+    hp = s.default_hyperparams()._replace(lr_mu=lrs)
+    key = jax.random.key(2)
+    swept = jpgpe.optimize(s, sphere_max, key, num_evaluations=400, num_runs=2, hyperparams=hp,
+                           num_log_points=4, progress=False)
+    for i, lr in enumerate(lrs):
+        single = jpgpe.optimize(s, sphere_max, key, num_evaluations=400, num_runs=2,
+                                hyperparams=s.default_hyperparams()._replace(lr_mu=float(lr)),
+                                num_log_points=4, progress=False)
+        np.testing.assert_allclose(swept.center_reward[i], single.center_reward[i], rtol=1e-5)
+    assert not np.allclose(swept.center_reward[0], swept.center_reward[1])
+
+
+def test_runs_are_independent_and_reproducible():
+    s = jpgpe.PGPE(3, (-3.0, 3.0))
+    a = jpgpe.optimize(s, sphere_max, jax.random.key(3), num_evaluations=200, num_runs=3, progress=False)
+    b = jpgpe.optimize(s, sphere_max, jax.random.key(3), num_evaluations=200, num_runs=3, progress=False)
+    np.testing.assert_array_equal(a.best_params, b.best_params)
+    assert len({tuple(np.round(p, 6)) for p in a.best_params}) == 3
+
+
+def test_nonfinite_fitness_is_counted_and_harmless():
+    def flaky(x):
+        return jnp.where(x[:, 0] > 0.5, jnp.nan, sphere_max(x))
+
+    s = jpgpe.SysMPGPE(3, (-3.0, 3.0), num_components=3)
+    res = jpgpe.optimize(s, flaky, jax.random.key(4), num_evaluations=2000, num_runs=2, progress=False)
+    assert np.all(res.num_nonfinite > 0)
+    assert np.all(np.isfinite(res.best_reward))
+    assert np.all(np.isfinite(np.asarray(res.final_state.mixture.means)))
+
+
+def test_sys_mpgpe_beats_pgpe_on_rastrigin_max_at_small_scale():
+    """The paper's qualitative claim (Fig. 2), measured over seeds: SyS-MPGPE ends closer to
+    the global maximum of a 12-D Rastrigin than PGPE, by more than the runs' spread."""
+    from jpgpe.tasks.rastrigin import rastrigin, rastrigin_max
+
+    n, runs, budget = 12, 8, 30_000
+    common = dict(lr_mu=0.05, lr_sigma=0.05)
+    sys = jpgpe.SysMPGPE(n, (-5.12, 5.12), lr_pi=0.025, **common)
+    pgpe = jpgpe.PGPE(n, (-5.12, 5.12), **common)
+    frac = {}
+    for name, s in (("sys", sys), ("pgpe", pgpe)):
+        res = jpgpe.optimize(s, rastrigin, jax.random.key(11), num_evaluations=budget,
+                             num_runs=runs, progress=False)
+        frac[name] = res.center_reward[:, -1] / rastrigin_max(n)
+    gap = frac["sys"].mean() - frac["pgpe"].mean()
+    spread = np.sqrt(frac["sys"].var(ddof=1) / runs + frac["pgpe"].var(ddof=1) / runs)
+    assert gap > 3 * spread, (frac, gap, spread)
+
+
+KILL_SCRIPT = """
+import sys, jax, jax.numpy as jnp, jpgpe
+s = jpgpe.SysMPGPE(4, (-3.0, 3.0), num_components=3)
+f = lambda x: -jnp.sum((x - 1.0) ** 2, axis=-1)
+jpgpe.optimize(s, f, jax.random.key(5), num_evaluations=400_000, num_runs=2, num_log_points=400,
+               progress=False, checkpoint_path=sys.argv[1], checkpoint_every=1, resume=True)
+"""
+
+
+def _chunks_done(path):
+    import json
+    try:
+        with np.load(path) as data:
+            return json.loads(str(data["__header__"]))["extra"]["chunks_done"]
+    except (OSError, KeyError, ValueError):
+        return 0
+
+
+def test_sigkill_mid_run_then_resume_gives_identical_result(tmp_path):
+    import signal, subprocess, sys, time
+    path = str(tmp_path / "run.ckpt.npz")
+    proc = subprocess.Popen([sys.executable, "-c", KILL_SCRIPT, path])
+    try:
+        deadline = time.time() + 240
+        while _chunks_done(path) < 5 and time.time() < deadline and proc.poll() is None:
+            time.sleep(0.01)
+        proc.send_signal(signal.SIGKILL)
+    finally:
+        proc.wait()
+    done = _chunks_done(path)
+    assert 5 <= done < 400, f"the run was not interrupted mid-way (chunks done: {done})"
+    s = jpgpe.SysMPGPE(4, (-3.0, 3.0), num_components=3)
+    kw = dict(num_evaluations=400_000, num_runs=2, num_log_points=400, progress=False)
+    resumed = jpgpe.optimize(s, sphere_max, jax.random.key(5), checkpoint_path=path, resume=True, **kw)
+    full = jpgpe.optimize(s, sphere_max, jax.random.key(5), **kw)
+    np.testing.assert_array_equal(resumed.best_so_far, full.best_so_far)
+    np.testing.assert_array_equal(resumed.center_reward, full.center_reward)
+    np.testing.assert_array_equal(resumed.best_params, full.best_params)
+    np.testing.assert_array_equal(np.asarray(resumed.final_state.mixture.means),
+                                  np.asarray(full.final_state.mixture.means))
+
+
+def test_mismatched_or_corrupt_checkpoint_is_a_clear_error(tmp_path):
+    s = jpgpe.SysMPGPE(4, (-3.0, 3.0), num_components=3)
+    path = str(tmp_path / "c.npz")
+    jpgpe.optimize(s, sphere_max, jax.random.key(5), num_evaluations=100, checkpoint_path=path, progress=False)
+    other = jpgpe.PGPE(4, (-3.0, 3.0))
+    with pytest.raises(jpgpe.CheckpointError, match="different run"):
+        jpgpe.optimize(other, sphere_max, jax.random.key(5), num_evaluations=100,
+                       checkpoint_path=path, resume=True, progress=False)
+    with pytest.raises(jpgpe.CheckpointError, match="num_runs"):
+        jpgpe.optimize(s, sphere_max, jax.random.key(5), num_evaluations=100, num_runs=2,
+                       checkpoint_path=path, resume=True, progress=False)
+    with open(path, "wb") as f:
+        f.write(b"not a checkpoint")
+    with pytest.raises(jpgpe.CheckpointError, match="corrupt"):
+        jpgpe.optimize(s, sphere_max, jax.random.key(5), num_evaluations=100,
+                       checkpoint_path=path, resume=True, progress=False)
+
+
+# -- bad input ---------------------------------------------------------------------------
+
+@pytest.mark.parametrize("kwargs, error, match", [
+    (dict(num_params=0), ValueError, "num_params"),
+    (dict(num_params=2.5), TypeError, "num_params"),
+    (dict(init_interval=(1.0, 1.0)), ValueError, "low < high"),
+    (dict(init_interval=(2.0, -1.0)), ValueError, "low < high"),
+    (dict(init_interval=(0.0, float("inf"))), ValueError, "finite"),
+    (dict(init_interval=5.0), TypeError, "pair"),
+    (dict(num_components=0), ValueError, "num_components"),
+    (dict(num_pairs=0), ValueError, "num_pairs"),
+    (dict(lr_mu=0.0), ValueError, "lr_mu"),
+    (dict(lr_sigma=-0.1), ValueError, "lr_sigma"),
+    (dict(lr_pi=float("nan")), ValueError, "lr_pi"),
+    (dict(baseline_decay=1.0), ValueError, "baseline_decay"),
+    (dict(max_reward=float("inf")), ValueError, "max_reward"),
+    (dict(optimizer="adam"), TypeError, "optax"),
+])
+def test_bad_strategy_configuration(kwargs, error, match):
+    base = dict(num_params=3, init_interval=(-1.0, 1.0))
+    with pytest.raises(error, match=match):
+        jpgpe.SysMPGPE(**{**base, **kwargs})
+
+
+@pytest.mark.parametrize("make, error, match", [
+    (lambda: jpgpe.PGPE(3, (-1, 1), sampling="gibbs"), ValueError, "sampling"),
+    (lambda: jpgpe.PGPE(3, (-1, 1), sampling="baseline", num_pairs=4), ValueError, "num_samples"),
+    (lambda: jpgpe.MPGPE(3, (-1, 1), num_samples=0), ValueError, "num_samples"),
+    (lambda: jpgpe.MixturePGPE(3, (-1, 1), responsibilities="exact"), ValueError, "simplified"),
+    (lambda: jpgpe.ES(3, (-1, 1), num_parents=10, num_offspring=10), ValueError, "num_offspring > num_parents"),
+    (lambda: jpgpe.ES(3, (-1, 1), init_step=0.0), ValueError, "init_step"),
+    (lambda: jpgpe.clipup(max_speed=0.0), ValueError, "max_speed"),
+    (lambda: jpgpe.clipup(momentum=1.0), ValueError, "momentum"),
+])
+def test_bad_configuration_of_other_strategies(make, error, match):
+    with pytest.raises(error, match=match):
+        make()
+
+
+def test_bad_optimize_input():
+    s = jpgpe.SysMPGPE(3, (-1.0, 1.0), num_pairs=5)
+    key = jax.random.key(0)
+    with pytest.raises(ValueError, match="less than one update"):
+        jpgpe.optimize(s, sphere_max, key, num_evaluations=9)
+    with pytest.raises(ValueError, match="num_evaluations"):
+        jpgpe.optimize(s, sphere_max, key, num_evaluations=0)
+    with pytest.raises(ValueError, match="num_runs"):
+        jpgpe.optimize(s, sphere_max, key, num_evaluations=100, num_runs=0)
+    with pytest.raises(ValueError, match=r"shape \(10,\)"):
+        jpgpe.optimize(s, lambda x: x, key, num_evaluations=100)
+    with pytest.raises(ValueError, match=r"shape \(10,\)"):
+        jpgpe.optimize(s, lambda x: jnp.sum(x), key, num_evaluations=100)
+    with pytest.raises(TypeError, match="real numbers"):
+        jpgpe.optimize(s, lambda x: jnp.sum(x, -1) > 0, key, num_evaluations=100)
+    with pytest.raises(TypeError, match="real numbers"):
+        jpgpe.optimize(s, lambda x: jnp.sum(x, -1) * 1j, key, num_evaluations=100)
+    with pytest.raises(TypeError, match="callable"):
+        jpgpe.optimize(s, 3.0, key, num_evaluations=100)
+    with pytest.raises(TypeError, match="strategy"):
+        jpgpe.optimize("PGPE", sphere_max, key, num_evaluations=100)
+    with pytest.raises(ValueError, match=r"\(num_runs,\)"):
+        jpgpe.optimize(s, sphere_max, key, num_evaluations=100, num_runs=2,
+                       hyperparams=s.default_hyperparams()._replace(lr_mu=np.ones(3)))
+    with pytest.raises(ValueError, match="lr_mu"):
+        jpgpe.optimize(s, sphere_max, key, num_evaluations=100, num_runs=2,
+                       hyperparams=s.default_hyperparams()._replace(lr_mu=np.array([0.1, -1.0])))
+    with pytest.raises(TypeError, match="PGPEHyperparams"):
+        jpgpe.optimize(s, sphere_max, key, num_evaluations=100, hyperparams={"lr_mu": 0.1})
+    with pytest.raises(ValueError, match="resume"):
+        jpgpe.optimize(s, sphere_max, key, num_evaluations=100, resume=True)
+
+
+def test_wrong_lengths_in_the_verbs():
+    s = jpgpe.SysMPGPE(3, (-1.0, 1.0), num_pairs=2)
+    state = s.init(jax.random.key(0))
+    pop, ask = s.ask(jax.random.key(1), state)
+    with pytest.raises(ValueError, match=r"shape \(4,\)"):
+        s.tell(state, ask, jnp.zeros(3))
+    with pytest.raises(ValueError, match=r"shape \(3,\)"):
+        s.init(jax.random.key(0), mean=jnp.zeros(4))
+    bigger = jpgpe.SysMPGPE(5, (-1.0, 1.0))
+    with pytest.raises(ValueError, match="expects"):
+        bigger.ask(jax.random.key(0), state)
+
+
+def test_init_mean_sets_the_centre():
+    for s in (jpgpe.PGPE(3, (-1.0, 1.0)), jpgpe.SysMPGPE(3, (-1.0, 1.0)), jpgpe.ES(3, (-1.0, 1.0))):
+        target = jnp.array([0.3, -0.2, 5.0])
+        state = s.init(jax.random.key(0), mean=target)
+        if isinstance(s, jpgpe.ES):
+            np.testing.assert_allclose(s.center(state), target, rtol=1e-6)
+        else:
+            np.testing.assert_allclose(jpgpe.distributions.mixture_mean(state.mixture), target, rtol=1e-5, atol=1e-6)
