@@ -180,6 +180,33 @@ def _git_commit() -> str | None:
         return None
 
 
+def source_digest(package: str = "jpgpe") -> str | None:
+    """SHA-1 (12 hex digits) of the package's Python sources: identifies the core version
+    that made a result, also where there is no git checkout (e.g. a copied working tree)."""
+    import hashlib
+
+    root = REPO_ROOT / package
+    files = sorted(root.rglob("*.py"))
+    if not files:
+        return None
+    h = hashlib.sha1()
+    for f in files:
+        h.update(str(f.relative_to(root)).encode())
+        h.update(f.read_bytes())
+    return h.hexdigest()[:12]
+
+
+def _git_dirty(paths: Sequence[str] = ("jpgpe",)) -> list[str] | None:
+    try:
+        out = subprocess.run(["git", "status", "--porcelain", "--", *paths], cwd=REPO_ROOT,
+                             capture_output=True, text=True, timeout=5)
+        if out.returncode != 0:
+            return None
+        return [line[3:] for line in out.stdout.splitlines() if line.strip()]
+    except (OSError, subprocess.SubprocessError):
+        return None
+
+
 def metadata(args: argparse.Namespace | None = None, **extra: Any) -> dict[str, Any]:
     """A record of how a result was made: command, seed, versions, machine, date."""
     import jax
@@ -202,7 +229,9 @@ def metadata(args: argparse.Namespace | None = None, **extra: Any) -> dict[str, 
                     "jax_backend": jax.default_backend(),
                     "device": devices[0].device_kind if devices else None,
                     "num_devices": len(devices), "platform": platform.platform()},
-        "git_commit": _git_commit(),
+        "git_commit": _git_commit() or os.environ.get("JPGPE_GIT_COMMIT"),
+        "jpgpe_uncommitted": _git_dirty(),
+        "jpgpe_source_sha1": source_digest(),
         "date_utc": _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"),
     }
     if args is not None:

@@ -12,12 +12,13 @@ from __future__ import annotations
 
 
 def run(which: str, n: int, fitness_fn, key, *, runs: int, evaluations: int, population: int,
-        maximize: bool, log_points: int, box=(-5.12, 5.12)):
+        maximize: bool, log_points: int, box=(-5.12, 5.12), std_init: float | None = 2.5):
     """Run evosax's ``which`` ("PGPE" or "SNES"): ``runs`` vmapped runs, curves at log points.
 
     Returns ``(curves, info)``: curves like :func:`experiments.common.curves_of` returns
     (``evaluations``, ``best_so_far``, ``center_reward``, ``mean_reward``, ``best_reward``),
-    info a dict describing the strategy.
+    info a dict describing the strategy. The initial mean is uniform in ``box``;
+    ``std_init`` replaces evosax's default initial standard deviation (None keeps it).
     """
     import jax
     import jax.numpy as jnp
@@ -31,6 +32,8 @@ def run(which: str, n: int, fitness_fn, key, *, runs: int, evaluations: int, pop
     cls = {"PGPE": PGPE, "SNES": SNES}[which]
     strategy = cls(population_size=population, solution=jnp.zeros(n))
     params = strategy.default_params
+    if std_init is not None:
+        params = params.replace(std_init=float(std_init))
     generations = max(1, evaluations // population)
     log_points = max(1, min(log_points, generations))
     per_chunk = generations // log_points
@@ -67,7 +70,16 @@ def run(which: str, n: int, fitness_fn, key, *, runs: int, evaluations: int, pop
     best = np.asarray(best)
     curves = {"evaluations": evals, "best_so_far": best, "center_reward": np.asarray(center),
               "mean_reward": np.asarray(mean_f), "best_reward": best[:, -1]}
-    info = {"strategy": f"evosax.{which}(population_size={population})",
+    info = {"strategy": f"evosax.{which}(population_size={population}, std_init={std_init})",
             "population_size": population, "generations": generations,
-            "note": "evosax defaults (fitness shaping, optimiser) unchanged"}
+            "note": "evosax defaults (fitness shaping, optimiser) unchanged but std_init",
+            "evosax_version": _version()}
     return curves, info
+
+
+def _version() -> str | None:
+    try:
+        import importlib.metadata as md
+        return md.version("evosax")
+    except Exception:
+        return None

@@ -73,6 +73,8 @@ def build_parser(experiment: str, doc: str):
                    help="also run evosax's PGPE and SNES (needs pip install jpgpe[compare])")
     p.add_argument("--compare-population", type=common.positive_int, default=100,
                    help="population of the evosax strategies (default 100)")
+    p.add_argument("--compare-std-init", type=common.positive_float, default=2.5,
+                   help="initial standard deviation of the evosax strategies (default 2.5)")
     return p
 
 
@@ -194,7 +196,7 @@ def run(argv=None, *, maximize: bool, experiment: str, doc: str, fig: str) -> di
                                               runs=args.runs, evaluations=args.evaluations,
                                               population=args.compare_population,
                                               maximize=maximize, log_points=args.log_points,
-                                              box=box)
+                                              box=box, std_init=args.compare_std_init)
             s = common.save_run(args.out, f"evosax_{which.lower()}", curves, meta,
                                 threshold=threshold, maximize=maximize,
                                 extra={"label": label, **info})
