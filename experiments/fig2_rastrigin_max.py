@@ -40,6 +40,9 @@ def build_parser():
                    help="alpha_mu = alpha_sigma of MPGPE (default 0.025)")
     p.add_argument("--mpgpe-lr-pi", type=common.positive_float, default=0.0125,
                    help="alpha_pi of MPGPE (default 0.0125)")
+    p.add_argument("--init-std", type=common.positive_float, default=None,
+                   help="initial sigma of every mixture component (default: the library's "
+                        "near-uniform mixture, width / (K sqrt 2))")
     p.add_argument("--components", type=common.positive_int, default=10,
                    help="Gaussians per parameter of the mixtures (default 10)")
     return p
@@ -66,10 +69,12 @@ def main(argv=None) -> dict:
     box = (-ras.BOUND, ras.BOUND)
     strategies = {
         "sys_mpgpe": lambda: jpgpe.SysMPGPE(n, box, num_components=args.components, num_pairs=1,
+                                            init_std=args.init_std,
                                             lr_mu=args.lr, lr_sigma=args.lr, lr_pi=args.lr_pi),
         "pgpe": lambda: jpgpe.PGPE(n, box, num_pairs=1, lr_mu=args.lr, lr_sigma=args.lr,
                                    sampling="symmetric"),
         "mpgpe": lambda: jpgpe.MPGPE(n, box, num_components=args.components, num_samples=1,
+                                     init_std=args.init_std,
                                      lr_mu=args.mpgpe_lr, lr_sigma=args.mpgpe_lr,
                                      lr_pi=args.mpgpe_lr_pi),
     }

@@ -59,6 +59,9 @@ def build_parser(experiment: str, doc: str):
                    help="alpha_mu = alpha_sigma of PGPE and SyS-MPGPE (default 0.2)")
     p.add_argument("--lr-pi", type=common.positive_float, default=0.1,
                    help="alpha_pi of SyS-MPGPE (default 0.1)")
+    p.add_argument("--init-std", type=common.positive_float, default=None,
+                   help="initial sigma of every mixture component (default: the library's "
+                        "near-uniform mixture, width / (K sqrt 2))")
     p.add_argument("--components", type=common.positive_int, default=10,
                    help="Gaussians per parameter of the mixture (default 10)")
     p.add_argument("--es-populations", default=None,
@@ -173,6 +176,7 @@ def run(argv=None, *, maximize: bool, experiment: str, doc: str, fig: str) -> di
     es_label = f"ES ({mu},{lam})" + ("" if recomb == "none" else f" {recomb}")
     algos = {
         "sys_mpgpe": ("SyS-MPGPE", jpgpe.SysMPGPE(n, box, num_components=args.components,
+                                                  init_std=args.init_std,
                                                   num_pairs=1, lr_mu=args.lr,
                                                   lr_sigma=args.lr, lr_pi=args.lr_pi)),
         "pgpe": ("PGPE", jpgpe.PGPE(n, box, num_pairs=1, lr_mu=args.lr, lr_sigma=args.lr,
