@@ -105,6 +105,10 @@ def main(argv=None):
     parser.add_argument("--steps", type=common.positive_int, default=None,
                         help="episode length (default 2000)")
     parser.add_argument("--protocols", default="paper,big", help="comma list: paper,big")
+    # task variants for the exploration in PENDULUM_NOTES.md (defaults: the fixed task)
+    parser.add_argument("--torque-ratio", type=common.positive_float, default=None)
+    parser.add_argument("--damping", type=float, default=None)
+    parser.add_argument("--velocity-scale", type=common.positive_float, default=1.0)
     args = common.parse_args(
         parser, argv,
         defaults={"big_pairs": 1000, "big_evaluations": 500_000, "steps": 2000},
@@ -115,11 +119,17 @@ def main(argv=None):
 
     from jpgpe.tasks.pendulum import Pendulum
 
-    task = Pendulum(simulator=args.simulator, num_steps=args.steps)
+    from jpgpe.tasks.pendulum import DEFAULT_DAMPING, DEFAULT_TORQUE_RATIO
+
+    task = Pendulum(simulator=args.simulator, num_steps=args.steps,
+                    torque_ratio=args.torque_ratio or DEFAULT_TORQUE_RATIO,
+                    damping=DEFAULT_DAMPING if args.damping is None else args.damping,
+                    velocity_scale=args.velocity_scale)
     meta = common.metadata(args, mujoco=mujoco.__version__,
                            task={"torque_ratio": task.torque_ratio, "damping": task.damping,
                                  "num_steps": task.num_steps, "dt": task.dt,
-                                 "simulator": task.simulator, "dtype": task.dtype.name},
+                                 "simulator": task.simulator, "dtype": task.dtype.name,
+                                 "velocity_scale": task.velocity_scale},
                            balance_threshold=BALANCE_FRACTION * task.num_steps)
     key = jax.random.key(args.seed)
     protocols = [p for p in args.protocols.split(",") if p]
