@@ -81,6 +81,68 @@ def headline(fig: str, result: dict) -> str:
     return "; ".join(parts) if parts else "(no rows)"
 
 
+PAPER_CLAIMS = {
+    "fig2": "200-D maximise, 0.0125/0.00625 (MPGPE 0.025/0.0125): SyS-MPGPE reaches a global "
+            "maximum in about 1.5e5 evaluations; PGPE converges to a suboptimal solution; MPGPE "
+            "is slow at the start and does not find a global maximum within the budget",
+    "fig3": "200-D minimise, 0.2/0.1, ES population searched in (6,36)..(600,3600): "
+            "SyS-MPGPE ~ PGPE, both better than ES",
+    "fig4": "200-D maximise, 0.2/0.1: SyS-MPGPE >> ES >~ PGPE",
+    "fig5": "200-D maximise, several meta-parameters: finding an optimum is robust to the "
+            "choice, the time to converge varies substantially",
+    "fig6": "20..2000-D maximise, meta-parameters halved per 10x n: evaluations to converge "
+            "grow about 6.5x per 10x dimensions",
+}
+
+
+def _load(path: Path):
+    import json
+    return json.loads(path.read_text()) if path.exists() else None
+
+
+def _machine(meta: dict) -> str:
+    m = meta.get("machine", {})
+    dev = m.get("device") if m.get("jax_backend") != "cpu" else f"CPU {m.get('cpu')}"
+    return f"{dev} (jax {meta.get('versions', {}).get('jax')}, {m.get('jax_backend')})"
+
+
+def claims_markdown(root: Path) -> str:
+    """A markdown table, paper claim vs measured, from the summaries under ``root``."""
+    lines = ["| figure | paper | measured (ours) | machine, command |", "|---|---|---|---|"]
+    for fig in ("fig2", "fig3", "fig4", "fig5", "fig6"):
+        name = find_module(fig)
+        summ = _load(root / name / "summary.json") if name else None
+        if summ is None:
+            lines.append(f"| {fig} | {PAPER_CLAIMS[fig]} | not run | |")
+            continue
+        rows, meta = summ["rows"], summ["meta"]
+        if fig in ("fig2", "fig4"):
+            parts = [f"{r['algorithm']}: best {r['final_best']:.4f} of max (centre "
+                     f"{r['final_center']:.4f}), reached {r['reached']}"
+                     + (f" at {r['reach_mean']:.3g} [{r['reach_min']:.3g}, {r['reach_max']:.3g}]"
+                        if r.get("reach_mean") else "") for r in rows]
+        elif fig == "fig3":
+            parts = [f"{r['algorithm']}: final best {r['final_best']:.4g} ± "
+                     f"{r['final_best_std']:.3g}, reached {r['reached']}" for r in rows]
+        elif fig == "fig5":
+            parts = [f"{r['lr_mu=lr_sigma']:g}/{r['lr_pi']:g}: {r['reached']}"
+                     + (f" at {r['reach_mean']:.3g}" if r.get("reach_mean") else
+                        f" (best {r['final_best']:.4f})") for r in rows]
+        else:
+            g = summ["growth_per_10x_dims"]
+            parts = [f"n={r['dims']}: {r['reached']} at {common._fmt(r['evals_mean'])} "
+                     f"[{common._fmt(r['evals_min'])}, {common._fmt(r['evals_max'])}]"
+                     for r in rows]
+            parts.append(f"growth per 10x n: {common._fmt(g['fit_mean'])}x (fit of the means)")
+        if fig in ("fig3", "fig4") and summ.get("es_choice"):
+            parts.append(f"ES chosen: ({summ['es_choice'][0]},{summ['es_choice'][1]}) "
+                         f"{summ['es_choice'][2]}")
+        runs = rows[0].get("runs") if rows else "?"
+        lines.append(f"| {fig} | {PAPER_CLAIMS[fig]} | " + "<br>".join(parts) +
+                     f" | {_machine(meta)}, {runs} runs; `{meta.get('command')}` |")
+    return "\n".join(lines)
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -95,7 +157,13 @@ def main(argv=None) -> int:
                    help="runs per algorithm for every figure (default: each figure's own)")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
     p.add_argument("--summary", type=Path, default=None, help="also write the table as JSON here")
+    p.add_argument("--claims", action="store_true",
+                   help="run nothing: print the claims table (markdown) from the results "
+                        "under --out-root")
     args = p.parse_args(argv)
+    if args.claims:
+        print(claims_markdown(args.out_root or common.RESULTS_ROOT))
+        return 0
 
     def figs(text):
         items = [t.strip().lower() for t in text.split(",") if t.strip()]
