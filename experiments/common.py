@@ -233,6 +233,7 @@ def metadata(args: argparse.Namespace | None = None, **extra: Any) -> dict[str, 
         "jpgpe_uncommitted": _git_dirty(),
         "jpgpe_source_sha1": source_digest(),
         "date_utc": _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"),
+        "started_unix": round(time.time(), 3),
     }
     if args is not None:
         meta["args"] = {k: (str(v) if isinstance(v, Path) else v)
@@ -410,6 +411,12 @@ def run_and_save(args: argparse.Namespace, name: str, strategy: Any, fitness_fn:
     summary = save_run(args.out, name, res, meta, threshold=threshold, maximize=maximize,
                        extra=info)
     return res, summary
+
+
+def elapsed(meta: Mapping[str, Any]) -> float | None:
+    """Seconds since :func:`metadata` made ``meta`` (the experiment's wall-clock so far)."""
+    t = meta.get("started_unix")
+    return None if t is None else round(time.time() - t, 1)
 
 
 def load_run(out_dir: Path | str, name: str) -> dict[str, Any]:

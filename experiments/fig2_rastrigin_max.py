@@ -94,7 +94,8 @@ def main(argv=None) -> dict:
         rows.append(common.summary_row(LABELS[name], s, scale=ras.rastrigin_max(n)))
     common.plot_curves(args.out / "fig2.png", results, hline=ras.rastrigin_max(n),
                        title=f"Fig. 2: maximising {n}-D Rastrigin", ylabel="Rastrigin value")
-    common.write_json(args.out / "summary.json", {"rows": rows, "meta": meta})
+    common.write_json(args.out / "summary.json", {
+        "wall_s_total": common.elapsed(meta), "rows": rows, "meta": meta})
     common.print_table(rows, title=f"{EXPERIMENT} (rewards as fraction of the {n}-D maximum)")
     return {"experiment": EXPERIMENT, "out": str(args.out), "rows": rows}
 

@@ -211,8 +211,9 @@ def run(argv=None, *, maximize: bool, experiment: str, doc: str, fig: str) -> di
                        hline=ras.rastrigin_max(n) if maximize else None, logy=not maximize,
                        title=f"{fig.replace('fig', 'Fig. ')}: {goal} {n}-D Rastrigin",
                        ylabel="Rastrigin value")
-    common.write_json(args.out / "summary.json", {"rows": rows, "es_choice": list(es_choice),
-                                                  "es_search": search, "meta": meta})
+    common.write_json(args.out / "summary.json", {
+        "wall_s_total": common.elapsed(meta), "rows": rows, "es_choice": list(es_choice),
+        "es_search": search, "meta": meta})
     unit = f"as fraction of the {n}-D maximum" if maximize else "raw values, lower is better"
     common.print_table(rows, title=f"{experiment} ({unit})")
     return {"experiment": experiment, "out": str(args.out), "rows": rows,

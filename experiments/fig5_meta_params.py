@@ -101,7 +101,8 @@ def main(argv=None) -> dict:
     common.plot_curves(args.out / "fig5.png", curves, hline=ras.rastrigin_max(n), minmax=False,
                        title=f"Fig. 5: SyS-MPGPE, {n}-D Rastrigin, meta-parameters",
                        ylabel="Rastrigin value")
-    common.write_json(args.out / "summary.json", {"rows": rows, "meta": meta})
+    common.write_json(args.out / "summary.json", {
+        "wall_s_total": common.elapsed(meta), "rows": rows, "meta": meta})
     common.print_table(rows, title=f"{EXPERIMENT} (rewards as fraction of the {n}-D maximum)")
     return {"experiment": EXPERIMENT, "out": str(args.out), "rows": rows}
 

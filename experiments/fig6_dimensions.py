@@ -123,7 +123,8 @@ def main(argv=None) -> dict:
     common.plot_curves(args.out / "fig6.png", fractions, hline=1.0, hline_label="maximum",
                        title="Fig. 6: SyS-MPGPE, n-D Rastrigin", ylabel="fraction of the maximum")
     _plot_scaling(args.out / "fig6_scaling.png", rows, growth)
-    common.write_json(args.out / "summary.json", {"rows": rows, "growth_per_10x_dims": growth,
+    common.write_json(args.out / "summary.json", {
+        "wall_s_total": common.elapsed(meta), "rows": rows, "growth_per_10x_dims": growth,
                                                   "meta": meta})
     common.print_table(rows, title=f"{EXPERIMENT}: evaluations to reach 99.9 % of the maximum")
     fm = growth["fit_mean"]
