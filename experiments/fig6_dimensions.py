@@ -125,7 +125,7 @@ def main(argv=None) -> dict:
     _plot_scaling(args.out / "fig6_scaling.png", rows, growth)
     common.write_json(args.out / "summary.json", {
         "wall_s_total": common.elapsed(meta), "rows": rows, "growth_per_10x_dims": growth,
-                                                  "meta": meta})
+        "meta": meta})
     common.print_table(rows, title=f"{EXPERIMENT}: evaluations to reach 99.9 % of the maximum")
     fm = growth["fit_mean"]
     print(f"growth per 10x dimensions (fit of the means): "
