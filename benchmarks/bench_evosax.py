@@ -1,0 +1,179 @@
+"""jpgpe vs evosax's PGPE, side by side, at the paper's protocol, in one process.
+
+Workload (the same for every variant): 200-D Rastrigin, 100 independent runs vmapped,
+population 2 (one symmetric pair) per update, ``--updates`` updates per timing, each
+variant a bare jit-compiled ``lax.scan`` over the updates (split the key, ask, evaluate,
+tell), on the same device. Repeats are interleaved (jpgpe PGPE, SyS-MPGPE, evosax PGPE,
+floor, jpgpe PGPE, ...), and ratios are medians of the per-repeat ratios.
+
+Variants:
+
+* ``jpgpe.PGPE``: one Gaussian, symmetric sampling, the paper's normalised updates.
+* ``jpgpe.SysMPGPE``: K = 10 components per parameter.
+* ``evosax.PGPE``: evosax's defaults (centred-rank fitness shaping, ClipUp on the mean, σ
+  change limited to ±20 %); it minimises, so it is given −Rastrigin (the same task,
+  maximised); the negation is one op on two numbers.
+* ``floor``: no strategy at all: draw ε ~ N(0, 1)ⁿ, evaluate μ ± ε, fold the rewards into
+  the carry. What any PGPE must at least do per update.
+
+evosax is not a dependency of jpgpe (``pip install evosax`` to run this); without it the
+script says so, writes a JSON marked ``skipped`` and exits 0.
+
+    python benchmarks/bench_evosax.py [--quick] [--updates U] [--out PATH]
+"""
+from __future__ import annotations
+
+import sys
+
+try:
+    from benchmarks import common
+except ImportError:
+    import common  # type: ignore[no-redef]
+
+NUM_PARAMS = 200
+NUM_RUNS = 100
+BOX = (-5.12, 5.12)
+
+
+def evosax_scan(n: int, num_updates: int, fitness_fn):
+    """``(states, keys) -> (states, keys)`` for evosax's PGPE (population 2), vmapped."""
+    import jax
+    import jax.numpy as jnp
+    from evosax.algorithms import PGPE as EvoPGPE
+
+    strategy = EvoPGPE(population_size=2, solution=jnp.zeros(n))
+    params = strategy.default_params
+
+    def init(key):
+        k_init, k_mean = jax.random.split(key)
+        mean = jax.random.uniform(k_mean, (n,), minval=BOX[0], maxval=BOX[1])
+        return strategy.init(k_init, mean, params)
+
+    def step(carry, _):
+        state, key = carry
+        key, k_ask, k_tell = jax.random.split(key, 3)
+        population, state = strategy.ask(k_ask, state, params)
+        fitness = -fitness_fn(population)  # evosax minimises: -Rastrigin = maximise it
+        state, _ = strategy.tell(k_tell, population, fitness, state, params)
+        return (state, key), None
+
+    def one_run(state, key):
+        return jax.lax.scan(step, (state, key), None, length=num_updates)[0]
+
+    return jax.vmap(init), jax.vmap(one_run), repr(strategy.optimizer) if hasattr(strategy, "optimizer") else ""
+
+
+def floor_scan(n: int, num_updates: int, fitness_fn):
+    """Sampling and evaluating only: the cost floor of one symmetric pair per update."""
+    import jax
+    import jax.numpy as jnp
+
+    def step(carry, _):
+        mean, key = carry
+        key, k = jax.random.split(key)
+        eps = jax.random.normal(k, (1, n), mean.dtype)
+        r = fitness_fn(jnp.concatenate([mean + eps, mean - eps]))
+        # fold the rewards in, so nothing is dead code and every step depends on the last
+        return (mean + 1e-9 * (r[0] - r[1]), key), None
+
+    def one_run(mean, key):
+        return jax.lax.scan(step, (mean, key), None, length=num_updates)[0]
+
+    return jax.vmap(one_run)
+
+
+def main(argv=None):
+    p = common.parser(__doc__)
+    p.add_argument("--updates", type=int, default=None,
+                   help="updates per timing (default 5000 = 10⁴ evaluations per run; --quick 200)")
+    p.add_argument("--runs", type=int, default=NUM_RUNS)
+    p.add_argument("--dim", type=int, default=NUM_PARAMS)
+    args = p.parse_args(argv)
+    updates = args.updates or (200 if args.quick else 5000)
+    repeats = args.repeats or (3 if args.quick else 7)
+
+    try:
+        import evosax  # noqa: F401
+        from evosax.algorithms import PGPE as _  # noqa: F401
+    except ImportError as e:
+        msg = (f"evosax is not installed ({e}); this comparison is optional: "
+               "pip install evosax  (it is not a dependency of jpgpe). Skipped.")
+        print(msg)
+        path = common.write_json("evosax", {"skipped": True, "reason": msg}, args.out)
+        print(f"wrote {path}")
+        return 0
+
+    import jax
+    import jax.numpy as jnp
+
+    import jpgpe
+    from jpgpe.tasks.rastrigin import rastrigin
+
+    n, runs = args.dim, args.runs
+    key = jax.random.key(args.seed)
+    print(f"# jpgpe vs evosax: {n}-D Rastrigin, {runs} vmapped runs, population 2, "
+          f"{updates} updates per timing, {repeats} interleaved repeats (median)")
+    print("#", common.describe_machine(), flush=True)
+
+    variants, info = {}, {}
+    lr = dict(lr_mu=0.2, lr_sigma=0.2)
+    for i, (name, s) in enumerate({
+        "jpgpe.PGPE": jpgpe.PGPE(n, BOX, num_pairs=1, **lr),
+        "jpgpe.SysMPGPE": jpgpe.SysMPGPE(n, BOX, num_components=10, num_pairs=1, lr_pi=0.1, **lr),
+    }.items()):
+        states, keys = common.init_states(s, jax.random.fold_in(key, i), runs)
+        compiled, c = common.compile_jit(common.bare_scan(s, rastrigin, updates), states, keys)
+        variants[name] = (compiled, (states, keys))
+        info[name] = {"compile_s": c, "strategy": repr(s)}
+
+    evo_init, evo_run, _ = evosax_scan(n, updates, rastrigin)
+    k_init, k_loop = jax.random.split(jax.random.fold_in(key, 7))
+    evo_states = jax.jit(evo_init)(jax.random.split(k_init, runs))
+    evo_keys = jax.random.split(k_loop, runs)
+    compiled, c = common.compile_jit(evo_run, evo_states, evo_keys)
+    variants["evosax.PGPE"] = (compiled, (evo_states, evo_keys))
+    info["evosax.PGPE"] = {"compile_s": c, "strategy": "evosax.algorithms.PGPE(population_size=2) defaults",
+                           "evosax_version": common._version("evosax")}
+
+    means = jax.random.uniform(jax.random.fold_in(key, 9), (runs, n), minval=BOX[0], maxval=BOX[1])
+    f_keys = jax.random.split(jax.random.fold_in(key, 10), runs)
+    compiled, c = common.compile_jit(floor_scan(n, updates, rastrigin), means, f_keys)
+    variants["floor"] = (compiled, (means, f_keys))
+    info["floor"] = {"compile_s": c, "strategy": "normal noise + evaluate μ ± ε, no update"}
+
+    calls = {name: (lambda f=f, a=a: f(*a)) for name, (f, a) in variants.items()}
+    timed = common.interleaved(calls, repeats)
+    evals = runs * updates * 2
+    rows = []
+    for name, st in timed.items():
+        rows.append({"variant": name, **info[name], **st, "evals_per_timing": evals,
+                     "evals_per_s": evals / st["median_s"],
+                     "us_per_update": 1e6 * st["median_s"] / updates})
+    t = {name: st["all_s"] for name, st in timed.items()}
+    ratios = {
+        # evaluations/s ratio a/b = time b / time a, per repeat
+        "jpgpe_PGPE_over_evosax_PGPE": common.paired_ratio(t["evosax.PGPE"], t["jpgpe.PGPE"]),
+        "SysMPGPE_over_jpgpe_PGPE": common.paired_ratio(t["jpgpe.PGPE"], t["jpgpe.SysMPGPE"]),
+        "SysMPGPE_over_evosax_PGPE": common.paired_ratio(t["evosax.PGPE"], t["jpgpe.SysMPGPE"]),
+        "jpgpe_PGPE_over_floor": common.paired_ratio(t["floor"], t["jpgpe.PGPE"]),
+        "evosax_PGPE_over_floor": common.paired_ratio(t["floor"], t["evosax.PGPE"]),
+    }
+    common.print_table(rows, ["variant", "compile_s", "median_s", "iqr_s", "us_per_update", "evals_per_s"])
+    print("\nratios of evaluations/s (median of per-repeat ratios [q1, q3]):")
+    for k, r in ratios.items():
+        print(f"  {k:32s} {r['median']:.3f}  [{r['q1']:.3f}, {r['q3']:.3f}]")
+    targets = {"jpgpe PGPE >= 2x evosax PGPE": ratios["jpgpe_PGPE_over_evosax_PGPE"]["median"] >= 2.0,
+               "SyS-MPGPE >= 0.5x jpgpe PGPE": ratios["SysMPGPE_over_jpgpe_PGPE"]["median"] >= 0.5}
+    for k, ok in targets.items():
+        print(f"  target {k}: {'met' if ok else 'NOT met'}")
+    path = common.write_json("evosax", {
+        "skipped": False,
+        "config": {"num_params": n, "num_runs": runs, "population": 2, "updates_per_timing": updates,
+                   "repeats": repeats, "quick": args.quick},
+        "rows": rows, "ratios": ratios, "targets_met": targets}, args.out)
+    print(f"wrote {path}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,131 @@
+"""Throughput with many samples per update: one run, P symmetric pairs, n parameters.
+
+Sweeps pairs per update P ∈ {10, 100, 1000, 10⁴} and dimensions n ∈ {20, 200, 2000} for
+PGPE and SyS-MPGPE (K = 10) on Rastrigin (one run, no vmap over runs: the batch is the
+population). Every timing is a jit-compiled bare ``lax.scan`` of U updates (U chosen so a
+timing does about ``--work`` population elements, 5 ≤ U ≤ 2000); medians of interleaved
+repeats (PGPE, SyS-MPGPE, PGPE, ...) per configuration.
+
+Achieved memory bandwidth. Per update the loop must at least move these (P, n) arrays
+(float32 or int32: 4 bytes an element), each written once and read once by each consumer:
+
+  PGPE       noise z (write + read), ε = σz (write + read by tell), population μ ± ε
+             (write 2Pn, read 2Pn by the fitness): 8 + 8 + 16 = 32·P·n bytes
+  SyS-MPGPE  the above, plus the uniforms of the component choice (write + read, 8·P·n),
+             the chosen components (int32: write, read by the gather and by tell, 12·P·n)
+             and the chosen σ (write + read, 8·P·n): 60·P·n bytes
+
+The (K, n) state (a few times K·n elements) is left out: it is small when P ≫ K. A
+(P, K, n) intermediate, if the compiled program materialises one, is not counted either
+(it is the kind of traffic an optimisation removes). "achieved GB/s" = model bytes / time
+per update; "of copy" = that over the device's measured copy bandwidth (``y = x + 1`` on a
+256 MiB float32 array, read + write bytes / time). A low fraction means the step is bound
+by something else: arithmetic (RNG, cos), launches or per-op overheads.
+
+    python benchmarks/bench_large_batch.py [--quick] [--pairs 10,100] [--dims 20,200] [--out PATH]
+"""
+from __future__ import annotations
+
+try:
+    from benchmarks import common
+except ImportError:
+    import common  # type: ignore[no-redef]
+
+BYTES_PER_PN = {"PGPE": 32, "SysMPGPE": 60}
+
+
+def copy_bandwidth(repeats: int, elements: int = 1 << 26) -> dict:
+    """Read + write bytes per second of ``y = x + 1`` on a large float32 array."""
+    import jax
+    import jax.numpy as jnp
+
+    inner = 10
+    x = jnp.ones((elements,), jnp.float32)
+
+    def many(x):
+        return jax.lax.fori_loop(0, inner, lambda i, y: y + 1.0, x)
+
+    f, _ = common.compile_jit(many, x)
+    st = common.interleaved({"copy": lambda: f(x)}, repeats)["copy"]
+    moved = 2 * 4 * elements * inner
+    return {"elements": elements, "bytes_per_call": moved, **st,
+            "GB_per_s": moved / st["median_s"] / 1e9}
+
+
+def main(argv=None):
+    p = common.parser(__doc__)
+    p.add_argument("--pairs", default=None, help="comma list (default 10,100,1000,10000)")
+    p.add_argument("--dims", default=None, help="comma list (default 20,200,2000)")
+    p.add_argument("--work", type=float, default=None,
+                   help="population elements (pop·n·updates) per timing (default 2e8; --quick 1e7)")
+    p.add_argument("--strategies", default="PGPE,SysMPGPE")
+    args = p.parse_args(argv)
+    pairs = [int(x) for x in (args.pairs or ("10,100" if args.quick else "10,100,1000,10000")).split(",")]
+    dims = [int(x) for x in (args.dims or ("20,200" if args.quick else "20,200,2000")).split(",")]
+    work = args.work or (1e7 if args.quick else 2e8)
+    repeats = args.repeats or (2 if args.quick else 3)
+
+    import jax
+
+    import jpgpe
+    from jpgpe.tasks.rastrigin import rastrigin
+
+    key = jax.random.key(args.seed)
+    box = (-5.12, 5.12)
+    makers = {
+        "PGPE": lambda n, P: jpgpe.PGPE(n, box, num_pairs=P, lr_mu=0.0125, lr_sigma=0.0125),
+        "SysMPGPE": lambda n, P: jpgpe.SysMPGPE(n, box, num_components=10, num_pairs=P,
+                                                lr_mu=0.0125, lr_sigma=0.0125, lr_pi=0.00625),
+    }
+    names = [s for s in args.strategies.split(",") if s in makers]
+    print(f"# large batch: one run, pairs {pairs}, dims {dims}, ~{work:.0e} elements per timing, "
+          f"{repeats} interleaved repeats (median)")
+    print("#", common.describe_machine(), flush=True)
+    bw = copy_bandwidth(max(repeats, 3))
+    print(f"copy bandwidth (y = x + 1, 256 MiB f32, read + write): {bw['GB_per_s']:.1f} GB/s", flush=True)
+
+    rows = []
+    for n in dims:
+        for P in pairs:
+            pop_n = 2 * P * n
+            updates = int(min(2000, max(5, work // pop_n)))
+            calls, info = {}, {}
+            for i, name in enumerate(names):
+                s = makers[name](n, P)
+                states, keys = common.init_states(s, jax.random.fold_in(key, 1000 * i + P + n), 1)
+                try:
+                    f, c = common.compile_jit(common.bare_scan(s, rastrigin, updates), states, keys)
+                except Exception as e:  # noqa: BLE001 - e.g. out of memory on a small device
+                    print(f"  {name} n={n} P={P}: not run ({type(e).__name__}: {str(e)[:200]})")
+                    continue
+                calls[name] = (lambda f=f, a=(states, keys): f(*a))
+                info[name] = c
+            try:
+                timed = common.interleaved(calls, repeats)
+            except Exception as e:  # noqa: BLE001
+                print(f"  n={n} P={P}: failed ({type(e).__name__}: {str(e)[:200]})")
+                continue
+            for name, st in timed.items():
+                per_update = st["median_s"] / updates
+                model_bytes = BYTES_PER_PN[name] * P * n
+                gbs = model_bytes / per_update / 1e9
+                rows.append({"strategy": name, "dim": n, "pairs": P, "population": 2 * P,
+                             "updates": updates, "compile_s": info[name], **st,
+                             "us_per_update": 1e6 * per_update,
+                             "evals_per_s": 2 * P / per_update,
+                             "model_bytes_per_update": model_bytes,
+                             "achieved_GB_per_s": gbs, "fraction_of_copy_bw": gbs / bw["GB_per_s"]})
+            print(f"  n={n:5d} P={P:6d}: " + ", ".join(
+                f"{r['strategy']} {r['evals_per_s']:.3g} evals/s" for r in rows[-len(timed):]), flush=True)
+    common.print_table(rows, ["strategy", "dim", "pairs", "updates", "compile_s", "us_per_update",
+                              "iqr_s", "evals_per_s", "achieved_GB_per_s", "fraction_of_copy_bw"])
+    path = common.write_json("large_batch", {
+        "config": {"pairs": pairs, "dims": dims, "work_elements_per_timing": work,
+                   "repeats": repeats, "quick": args.quick, "num_runs": 1,
+                   "bytes_model_per_pair_param": BYTES_PER_PN},
+        "copy_bandwidth": bw, "rows": rows}, args.out)
+    print(f"wrote {path}")
+
+
+if __name__ == "__main__":
+    main()
