@@ -133,15 +133,26 @@ def log_prob_grads(mixture: Mixture, theta: Array) -> Mixture:
     )
 
 
+def _components_from_uniform(mixture: Mixture, u: Array) -> Array:
+    """Inverse-CDF component choice from uniforms ``u`` in [0, 1): ``(S, n) -> (S, n)`` ints."""
+    cdf = jnp.cumsum(mixture.weights, axis=-2)
+    return (u[..., None, :] * cdf[-1] >= cdf).sum(axis=-2).clip(max=mixture.num_components - 1)
+
+
+def _uniforms_and_normals(key: Array, shape, dtype) -> tuple[Array, Array]:
+    """Uniforms in [0, 1) and standard normals from one random-bits call (both ``shape``)."""
+    v = jax.random.uniform(key, (2, *shape), dtype, minval=jnp.nextafter(-1.0, 0.0).astype(dtype), maxval=1.0)
+    return 0.5 * (v[0] + 1.0), math.sqrt(2.0) * jax.scipy.special.erfinv(v[1])
+
+
 def choose_components(key: Array, mixture: Mixture, num_draws: int) -> Array:
     """Pick a component k for every parameter with probability π_ik: ``(num_draws, n)`` ints.
 
     Inverse-CDF sampling: one uniform number per draw and parameter, compared with the
     cumulative weights (K + 1 times fewer random numbers than Gumbel-max sampling).
     """
-    cdf = jnp.cumsum(mixture.weights, axis=-2)
-    u = jax.random.uniform(key, (num_draws, 1, mixture.num_params), cdf.dtype) * cdf[-1]
-    return (u >= cdf).sum(axis=-2).clip(max=mixture.num_components - 1)
+    u = jax.random.uniform(key, (num_draws, mixture.num_params), mixture.weights.dtype)
+    return _components_from_uniform(mixture, u)
 
 
 def component_mask(components: Array, num_components: int) -> Array:
@@ -161,29 +172,34 @@ def sample(key: Array, mixture: Mixture, num_samples: int) -> tuple[Array, Array
     Returns:
       ``(theta, components)`` of shapes ``(S, n)`` (float) and ``(S, n)`` (int).
     """
-    key_k, key_z = jax.random.split(key)
-    components = choose_components(key_k, mixture, num_samples)
-    noise = jax.random.normal(key_z, components.shape, mixture.means.dtype)
-    theta = take_components(mixture.means, components) + noise * take_components(
-        mixture.stds, components
-    )
-    return theta, components
+    centres, eps, components = sample_symmetric(key, mixture, num_samples)
+    return centres + eps, components
 
 
-def sample_symmetric(key: Array, mixture: Mixture, num_pairs: int) -> tuple[Array, Array, Array]:
+def sample_symmetric(key: Array, mixture: Mixture, num_pairs: int, return_stds: bool = False):
     """Symmetric pairs about the chosen components' means (Sec. II-F).
 
     For each pair and parameter a component k is chosen with probability π_ik and
-    ε ~ N(0, σ_ik²); the pair is θ⁺ = μ_ik + ε and θ⁻ = μ_ik − ε.
+    ε ~ N(0, σ_ik²); the pair is θ⁺ = μ_ik + ε and θ⁻ = μ_ik − ε. One random-bits call
+    serves both the component choice and the noise.
 
     Returns:
-      ``(centres, perturbations, components)``, each ``(num_pairs, n)``.
+      ``(centres, perturbations, components)``, each ``(num_pairs, n)``, and the chosen
+      components' standard deviations when ``return_stds``.
     """
-    key_k, key_z = jax.random.split(key)
-    components = choose_components(key_k, mixture, num_pairs)
-    noise = jax.random.normal(key_z, components.shape, mixture.means.dtype)
-    centres = take_components(mixture.means, components)
-    return centres, noise * take_components(mixture.stds, components), components
+    shape, dtype = (num_pairs, mixture.num_params), mixture.means.dtype
+    if mixture.num_components == 1:
+        z = jax.random.normal(key, shape, dtype)
+        centres, stds = jnp.broadcast_to(mixture.means, shape), jnp.broadcast_to(mixture.stds, shape)
+        components = jnp.zeros(shape, jnp.int32)
+    else:
+        u, z = _uniforms_and_normals(key, shape, dtype)
+        components = _components_from_uniform(mixture, u)
+        mask = component_mask(components, mixture.num_components)
+        centres = jnp.sum(jnp.where(mask, mixture.means, 0), axis=-2)
+        stds = jnp.sum(jnp.where(mask, mixture.stds, 0), axis=-2)
+    out = (centres, z * stds, components)
+    return out + (stds,) if return_stds else out
 
 
 def mode_point(mixture: Mixture) -> Array:

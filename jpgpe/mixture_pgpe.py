@@ -74,10 +74,12 @@ class PGPEState(NamedTuple):
 
 
 class SymmetricAsk(NamedTuple):
-    """What ``tell`` needs from a symmetric ``ask``: ``(P, n)`` perturbations and components."""
+    """What ``tell`` needs from a symmetric ``ask``: ``(P, n)`` perturbations, the chosen
+    components and their standard deviations."""
 
     perturbations: Array
     components: Array
+    stds: Array
 
 
 class BaselineAsk(NamedTuple):
@@ -248,9 +250,11 @@ class MixturePGPE(Strategy):
                 f"({self.num_components}, {self.num_params}) (num_components, num_params)"
             )
         if self.sampling == "symmetric":
-            centres, eps, comps = dist.sample_symmetric(key, mixture, self.num_samples)
+            centres, eps, comps, stds = dist.sample_symmetric(
+                key, mixture, self.num_samples, return_stds=True
+            )
             population = jnp.concatenate([centres + eps, centres - eps], axis=0)
-            return population, SymmetricAsk(eps, comps)
+            return population, SymmetricAsk(eps, comps, stds)
         samples, comps = dist.sample(key, mixture, self.num_samples)
         return samples, BaselineAsk(samples, comps)
 
@@ -286,8 +290,7 @@ class MixturePGPE(Strategy):
         f_mu, f_spread = norm.symmetric_factors(
             r_plus, r_minus, baseline, m, self.normalize, hp.min_factor
         )
-        eps = ask.perturbations
-        std = dist.take_components(mixture.stds, ask.components)
+        eps, std = ask.perturbations, ask.stds
         g_mu = f_mu[:, None] * eps  # Eq. 14 / 16 (the σ² of Eq. 13 cancels with α_i = α σ²)
         g_std = self._spread_factor(f_spread)[:, None] * (eps**2 - std**2) / std  # Eq. 15 / 16
         g_pi = jnp.broadcast_to(f_spread[:, None], eps.shape)  # Eq. 15 / 16, l_ik = 1
@@ -319,8 +322,11 @@ class MixturePGPE(Strategy):
 
     def _scatter(self, mask, g_mu, g_std, g_pi):
         """Average per-pair contributions into their chosen components: ``(P, n) -> (K, n)``."""
-        scale = 1.0 / mask.shape[0]
-        into = lambda g: jnp.sum(jnp.where(mask, g[:, None, :], 0.0), axis=0) * scale
+        if mask.shape[0] == 1:  # one pair: no reduction over pairs (a cheaper fusion)
+            into = lambda g: jnp.where(mask[0], g[0], 0.0)
+        else:
+            scale = 1.0 / mask.shape[0]
+            into = lambda g: jnp.sum(jnp.where(mask, g[:, None, :], 0.0), axis=0) * scale
         return {"means": into(g_mu), "stds": into(g_std), "weights": into(g_pi)}
 
     # -- applying a step ------------------------------------------------------------------
