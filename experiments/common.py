@@ -351,14 +351,16 @@ def save_run(out_dir: Path | str, name: str, result: Any, meta: Mapping[str, Any
       result: a ``jpgpe.OptimizeResult`` or a dict of its curves (see :func:`select_runs`).
       meta: the :func:`metadata` record, stored in the JSON.
       threshold, maximize: the target value for the "reached" statistics.
-      max_points: curves are thinned to at most this many log points.
+      max_points: stored curves are thinned to at most this many log points (the summary
+        statistics, e.g. evaluations to reach the threshold, use all of them).
       extra: more fields for the summary (hyperparameters, labels, ...).
     Returns:
       The summary dict (without ``meta``).
     """
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    c = thin(curves_of(result), max_points)
+    full = curves_of(result)
+    c = thin(full, max_points)  # stored curves; the statistics use every log point
     np.savez_compressed(out_dir / f"{name}.npz",
                         **{k: (v.astype(np.float32) if v.dtype.kind == "f" else v)
                            for k, v in c.items()})
@@ -371,8 +373,9 @@ def save_run(out_dir: Path | str, name: str, result: Any, meta: Mapping[str, Any
                 data.append(fn(v, axis=0))
     np.savetxt(out_dir / f"{name}.csv", np.stack(data, axis=1), delimiter=",",
                header=",".join(cols), comments="", fmt="%.7g")
-    summary = summarize(c, threshold=threshold, maximize=maximize)
+    summary = summarize(full, threshold=threshold, maximize=maximize)
     summary["name"] = name
+    summary["stored_log_points"] = int(len(c["evaluations"]))
     if extra:
         summary.update(extra)
     write_json(out_dir / f"{name}.json", {**summary, "meta": dict(meta)})

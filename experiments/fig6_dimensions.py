@@ -32,7 +32,7 @@ QUICK = dict(runs=4, evaluations=200_000, log_points=50, dims="5,10,20", budget_
 
 
 def build_parser():
-    p = common.make_parser(EXPERIMENT, __doc__, runs=100, evaluations=400_000)
+    p = common.make_parser(EXPERIMENT, __doc__, runs=100, evaluations=400_000, log_points=500)
     p.add_argument("--dims", default=None,
                    help="dimensions n, comma-separated (default 20,200,2000)")
     p.add_argument("--lr20", type=common.positive_float, default=0.025,

@@ -17,6 +17,12 @@ from experiments import common
 REPO = Path(__file__).resolve().parent.parent
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 
+try:
+    import evosax  # noqa: F401
+    HAVE_EVOSAX = True
+except ImportError:
+    HAVE_EVOSAX = False
+
 
 def _check_png(path: Path):
     assert path.exists(), path
@@ -75,9 +81,11 @@ def test_fig3_fig4_quick(tmp_path, module, fig, maximize):
 
     mod = importlib.import_module(f"experiments.{module}")
     out = tmp_path / fig
+    compare = maximize and HAVE_EVOSAX  # the optional evosax curves, where installed
     res = mod.main(["--quick", "--no-progress", "--out", str(out), "--runs", "3",
                     "--evaluations", "3000", "--dims", "8", "--search-runs", "2",
-                    "--es-populations", "6:36,15:100", "--es-recombination", "none"])
+                    "--es-populations", "6:36,15:100", "--es-recombination", "none"]
+                   + (["--compare", "--compare-population", "20"] if compare else []))
     search = json.loads((out / "es_search.json").read_text())
     assert len(search["rows"]) == 2
     chosen = search["chosen"]
@@ -90,6 +98,12 @@ def test_fig3_fig4_quick(tmp_path, module, fig, maximize):
         assert s["maximize"] is maximize
     for mu, lam in ((6, 36), (15, 100)):
         _check_run(out / "es_search", f"es_{mu}_{lam}_none", 2)
+    if compare:
+        assert [r["algorithm"] for r in res["rows"]][-2:] == ["evosax PGPE", "evosax SNES"]
+        for name in ("evosax_pgpe", "evosax_snes"):
+            c, _ = _check_run(out, name, 3)
+            assert _monotone(c["best_so_far"]) and c["evaluations"][-1] <= 3000
+            assert np.all(c["best_so_far"] <= 8 * 40.3533 + 1e-2)
     _check_png(out / f"{fig}.png")
 
 
@@ -166,12 +180,8 @@ def test_cli_validation(argv, needle, capsys, tmp_path):
 
 
 def test_compare_without_evosax_says_how_to_install(capsys, tmp_path):
-    pytest.importorskip("jpgpe")
-    try:
-        import evosax  # noqa: F401
-        pytest.skip("evosax is installed")
-    except ImportError:
-        pass
+    if HAVE_EVOSAX:
+        pytest.skip("evosax is installed: test_fig3_fig4_quick runs --compare")
     from experiments import fig4_rastrigin_max_es as fig4
 
     with pytest.raises(SystemExit):
