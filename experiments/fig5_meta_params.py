@@ -29,7 +29,7 @@ QUICK = dict(runs=3, evaluations=20_000, log_points=50, dims=20, lr="0.0125,0.05
 
 
 def build_parser():
-    p = common.make_parser(EXPERIMENT, __doc__, runs=20, evaluations=200_000)
+    p = common.make_parser(EXPERIMENT, __doc__, runs=100, evaluations=200_000)
     p.add_argument("--dims", type=common.positive_int, default=None,
                    help="Rastrigin dimension n (default 200; 20 with --quick)")
     p.add_argument("--lr", default=None,
