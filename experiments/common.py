@@ -440,7 +440,7 @@ CURVE_TITLES = {"best_so_far": "best sample so far", "center_reward": "search ce
 
 
 def plot_curves(path: Path | str, runs: Mapping[str, Any], *,
-                keys: str | Sequence[str] = ("center_reward", "best_so_far"),
+                keys: str | Sequence[str] = ("mean_reward", "center_reward", "best_so_far"),
                 title: str = "", ylabel: str = "reward", hline: float | None = None,
                 hline_label: str = "optimum", logy: bool = False, minmax: bool = True,
                 legend_loc: str = "best") -> Path:
@@ -458,7 +458,7 @@ def plot_curves(path: Path | str, runs: Mapping[str, Any], *,
     import matplotlib.pyplot as plt
 
     keys = (keys,) if isinstance(keys, str) else tuple(keys)
-    fig, axes = plt.subplots(1, len(keys), figsize=(6.2 * len(keys), 4.5), dpi=100,
+    fig, axes = plt.subplots(1, len(keys), figsize=(5.6 * len(keys), 4.3), dpi=100,
                              squeeze=False)
     colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
     for ax, key in zip(axes[0], keys):

@@ -99,7 +99,7 @@ def main(argv=None) -> dict:
         c = common.curves_of(res)
         fractions[f"n={n} (lr {lr:.4g}/{lr_pi:.4g})"] = {
             "evaluations": c["evaluations"],
-            **{k: c[k] / ras.rastrigin_max(n) for k in ("best_so_far", "center_reward")}}
+            **{k: c[k] / ras.rastrigin_max(n) for k in ("mean_reward", "best_so_far", "center_reward")}}
         reach = s["reach_best_so_far"]
         ev = reach["evaluations"]
         rows.append({"dims": n, "lr_mu=lr_sigma": lr, "lr_pi": lr_pi, "budget": evals,
