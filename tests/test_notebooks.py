@@ -1,0 +1,73 @@
+"""Execute every notebook in notebooks/ top to bottom (nbclient), as Jupyter would.
+
+Working directory: notebooks/ (Jupyter's default; the notebooks find the repository root
+from there). Each notebook must run without an error and show at least one image
+(``display_data`` with ``image/png``). The committed notebooks must have their outputs
+stripped. Executed copies are not written back.
+"""
+import os
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+nbformat = pytest.importorskip("nbformat")
+nbclient = pytest.importorskip("nbclient")
+pytest.importorskip("ipykernel")
+
+REPO = Path(__file__).resolve().parent.parent
+NOTEBOOK_DIR = REPO / "notebooks"
+NOTEBOOKS = sorted(NOTEBOOK_DIR.glob("*.ipynb"))
+TIMEOUT = 600  # per cell, generous: 2 shared CPU cores
+
+
+def test_notebooks_exist():
+    names = {p.name for p in NOTEBOOKS}
+    assert {"01_quickstart.ipynb", "02_rastrigin.ipynb", "03_pendulum.ipynb"} <= names
+
+
+@pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.stem)
+def test_committed_without_outputs(path):
+    nb = nbformat.read(path, as_version=4)
+    for cell in nb.cells:
+        if cell.cell_type == "code":
+            assert cell.outputs == [] and cell.execution_count is None, (
+                f"{path.name}: strip the outputs before committing "
+                "(jupyter nbconvert --clear-output --inplace notebooks/*.ipynb)")
+
+
+def _kernel_env():
+    # the kernel imports this checkout's jpgpe and experiments
+    path = os.pathsep.join(filter(None, [str(REPO), os.environ.get("PYTHONPATH")]))
+    return {"PYTHONPATH": path, "MPLBACKEND": "module://matplotlib_inline.backend_inline",
+            "JAX_PLATFORMS": os.environ.get("JAX_PLATFORMS", "cpu")}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.stem)
+def test_notebook_runs(path, monkeypatch):
+    for k, v in _kernel_env().items():
+        monkeypatch.setenv(k, v)
+    nb = nbformat.read(path, as_version=4)
+    client = nbclient.NotebookClient(
+        nb, timeout=TIMEOUT, kernel_name="python3",
+        resources={"metadata": {"path": str(NOTEBOOK_DIR)}})
+    t0 = time.perf_counter()
+    try:
+        client.execute()
+    except nbclient.exceptions.CellExecutionError as err:
+        pytest.fail(f"{path.name} failed:\n{str(err)[-4000:]}")
+    wall = time.perf_counter() - t0
+    images, errors = 0, []
+    for cell in nb.cells:
+        for out in cell.get("outputs", []):
+            if out.output_type == "error":
+                errors.append(f"{out.ename}: {out.evalue}")
+            if out.output_type == "display_data" and "image/png" in out.get("data", {}):
+                images += 1
+            if out.output_type == "stream" and out.name == "stderr" and "Traceback" in out.text:
+                errors.append(out.text[-500:])
+    assert not errors, errors
+    assert images >= 1, f"{path.name} displayed no image/png"
+    print(f"{path.name}: {wall:.1f} s, {images} images", file=sys.stderr)
