@@ -88,7 +88,11 @@ def main(argv=None):
     table = [{k: r[k] for k in ("simulator", "batch", "steps", "compile_s", "run_s_median",
                                  "histories_per_s", "steps_per_s")} for r in rows]
     common.print_table(table, title="pendulum rollout throughput (median of reps)")
-    meta = common.metadata(args, mujoco=mujoco.__version__, dtype=jnp.dtype(dtype).name)
+    import os
+
+    # the machine may be shared: record how busy it was (1-, 5-, 15-minute load averages)
+    meta = common.metadata(args, mujoco=mujoco.__version__, dtype=jnp.dtype(dtype).name,
+                           load_average=list(os.getloadavg()))
     meta["command"] = "python benchmarks/bench_pendulum.py" + (
         " " + " ".join(args.argv) if args.argv else "")
     common.write_json(out / "bench.json", {"rows": rows, "meta": meta})

@@ -34,6 +34,8 @@ def main(argv=None):
     parser.add_argument("--simulator", choices=("analytic", "mjx"), default="mjx")
     parser.add_argument("--steps", type=common.positive_int, default=None,
                         help="episode length (default 2000)")
+    parser.add_argument("--damping", type=float, default=None,
+                        help="joint damping (default: the task's 0.01)")
     parser.add_argument("--chunk", type=common.positive_int, default=65536,
                         help="rollouts per batched call (memory bound; default 65536)")
     args = common.parse_args(parser, argv, defaults={"grid": 256, "steps": 2000},
@@ -43,7 +45,10 @@ def main(argv=None):
 
     from jpgpe.tasks.pendulum import Pendulum
 
-    task = Pendulum(simulator=args.simulator, num_steps=args.steps)
+    from jpgpe.tasks.pendulum import DEFAULT_DAMPING
+
+    task = Pendulum(simulator=args.simulator, num_steps=args.steps,
+                    damping=DEFAULT_DAMPING if args.damping is None else args.damping)
     n = args.grid
     axis = np.linspace(-args.range, args.range, n)
     w_angle, w_bias = np.meshgrid(axis, axis)  # rows: bias, columns: angle weight
@@ -64,7 +69,7 @@ def main(argv=None):
     isp = np.unravel_index(np.argmax(spin_ret), ret.shape)
     summary = {
         "grid": n, "omega_weight": args.omega_weight, "range": args.range,
-        "num_steps": task.num_steps, "simulator": task.simulator,
+        "num_steps": task.num_steps, "simulator": task.simulator, "damping": task.damping,
         "threshold": threshold, "wall_s": wall,
         "rollouts_per_s": n * n / wall, "steps_per_s": n * n * task.num_steps / wall,
         "max_return": float(ret.max()),
@@ -101,7 +106,8 @@ def main(argv=None):
                 label=f"best spinning cell ({spin_ret[isp]:g})")
         ax.set_xlabel("angle weight w1")
         ax.set_ylabel("bias weight w0")
-        ax.set_title(f"{title}; w_omega = {args.omega_weight:g}, {task.simulator}", fontsize=10)
+        ax.set_title(f"{title}; w_omega = {args.omega_weight:g}, damping {task.damping:g}, "
+                     f"{task.simulator}", fontsize=10)
         ax.legend(loc="lower left", fontsize=7)
     fig.tight_layout()
     fig.savefig(Path(args.out) / "fig8.png")

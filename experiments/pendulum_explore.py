@@ -67,7 +67,7 @@ def explore_variant(kwargs, num_samples, num_steps, seed, dtype):
         "p99": float(np.percentile(r, 99)),
         "p999": float(np.percentile(r, 99.9)),
         "median": float(np.median(r)),
-        "top5_weights": top.round(4).tolist(),
+        "top5_weights": top.tolist(),  # full precision: the optima are narrower than 1e-4
         "top5_returns": r[order[:5]].tolist(),
         "top5_median_perturbed": basins,
         "wall_s": round(wall, 2),

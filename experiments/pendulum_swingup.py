@@ -26,6 +26,7 @@ KNOWN_SPINNING = (1.0, 0.0, 20.0)
 
 
 def _weights_from_fig7(folder: Path):
+    """The best final centre of a Fig. 7 folder, and that folder's task settings."""
     best, src = None, None
     for f in sorted(folder.glob("*_*.json")):
         if f.name == "summary.json":
@@ -36,7 +37,10 @@ def _weights_from_fig7(folder: Path):
                 best, src = (p, r), f.name
     if best is None:
         raise SystemExit(f"no final_center_params in {folder}")
-    return tuple(best[0]), f"best final centre in {folder}/{src} (return {best[1]:g})"
+    task = json.loads((folder / "summary.json").read_text())["meta"]["task"]
+    task_kw = {k: task[k] for k in ("torque_ratio", "damping", "dt") if k in task}
+    return (tuple(best[0]), f"best final centre in {folder}/{src} (return {best[1]:g})",
+            task_kw)
 
 
 def main(argv=None):
@@ -47,6 +51,8 @@ def main(argv=None):
     parser.add_argument("--steps", type=common.positive_int, default=None,
                         help="episode length (default 2000)")
     parser.add_argument("--float64", action="store_true")
+    parser.add_argument("--damping", type=float, default=None,
+                        help="joint damping (default 0.01, or the --from-fig7 folder's)")
     args = common.parse_args(parser, argv, defaults={"steps": 2000}, quick={"steps": 300})
     import jax
     import jax.numpy as jnp
@@ -57,8 +63,9 @@ def main(argv=None):
     if args.float64:
         jax.config.update("jax_enable_x64", True)
     dtype = jnp.float64 if args.float64 else jnp.float32
+    task_kw = {}
     if args.from_fig7 is not None:
-        w, source = _weights_from_fig7(args.from_fig7)
+        w, source, task_kw = _weights_from_fig7(args.from_fig7)
     elif args.weights:
         w = tuple(float(x) for x in args.weights.split(","))
         if len(w) != 3:
@@ -66,9 +73,11 @@ def main(argv=None):
         source = "--weights"
     else:
         w, source = KNOWN_BALANCING, "known balancing controller (tests/test_pendulum.py)"
+    if args.damping is not None:
+        task_kw["damping"] = args.damping
     trajs, rows = {}, []
     for sim in ("mjx", "analytic"):
-        task = Pendulum(simulator=sim, num_steps=args.steps, dtype=dtype)
+        task = Pendulum(simulator=sim, num_steps=args.steps, dtype=dtype, **task_kw)
         tr = {k: np.asarray(v) for k, v in task.trajectory(np.array(w)).items()}
         trajs[sim] = tr
         rew = tr["reward"]
@@ -83,7 +92,8 @@ def main(argv=None):
                         **{f"{sim}_{k}": v.astype(np.float32) for sim, tr in trajs.items()
                            for k, v in tr.items()})
     common.write_json(Path(args.out) / "summary.json",
-                      {"weights": list(w), "source": source, "rows": rows, "meta": meta})
+                      {"weights": list(w), "source": source, "task": task_kw, "rows": rows,
+                       "meta": meta})
 
     import matplotlib
     matplotlib.use("Agg")
@@ -105,8 +115,8 @@ def main(argv=None):
     axes[2].set_xlabel("time (s)")
     axes[0].legend(fontsize=8, loc="lower right")
     ret = ", ".join(f"{r['simulator']} {r['return']:g}" for r in rows)
-    axes[0].set_title(f"w = {tuple(round(x, 4) for x in w)}: return {ret} "
-                      f"({jnp.dtype(dtype).name})", fontsize=10)
+    axes[0].set_title(f"w = {tuple(round(x, 4) for x in w)}, damping {task.damping:g}: "
+                      f"return {ret} ({jnp.dtype(dtype).name})", fontsize=10)
     for ax in axes:
         ax.grid(alpha=0.3)
     fig.tight_layout()

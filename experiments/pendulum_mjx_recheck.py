@@ -1,0 +1,37 @@
+"""Re-simulate the final search centres of Fig. 7 result folders with MJX (float32).
+
+Fig. 7 runs the analytic twin for speed; this checks that the centres' classification holds
+under MuJoCo MJX. Usage: python experiments/pendulum_mjx_recheck.py results/fig7_pendulum ...
+"""
+import json
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+import numpy as np  # noqa: E402
+
+from jpgpe.tasks.pendulum import Pendulum  # noqa: E402
+
+
+def main(folders):
+    for d in folders:
+        d = Path(d)
+        task_kw = json.loads((d / "summary.json").read_text())["meta"]["task"]
+        kw = {k: task_kw[k] for k in ("torque_ratio", "damping", "num_steps", "dt")}
+        for f in sorted(d.glob("*_*.json")):
+            if f.name == "summary.json":
+                continue
+            s = json.loads(f.read_text())
+            w = np.array(s["final_center_params"])
+            thr = s["threshold"]
+            mjx = np.asarray(Pendulum(simulator="mjx", **kw).rollout(w))
+            ana = np.asarray(s["final_center_return"])
+            print(f"{d.name}/{f.stem}: damping={kw['damping']} balancing centres "
+                  f"analytic {int((ana >= thr).sum())}/{len(w)}, MJX {int((mjx >= thr).sum())}/{len(w)}")
+            print(f"  analytic returns {ana.tolist()}")
+            print(f"  MJX returns      {mjx.tolist()}")
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])
