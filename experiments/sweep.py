@@ -511,8 +511,8 @@ def write_summary(out: Path, rows: list, curves: dict, spec: dict, meta: dict,
 
 
 TABLE = ("algorithm", "dims", "lr_mu", "lr_sigma", "lr_pi", "baseline_decay", "runs",
-         "best_quality_mean", "best_quality_std", "center_quality_mean", "reached",
-         "reach_evaluations_mean")
+         "best_quality_mean", "best_quality_std", "center_quality_mean",
+         "final_best_value_mean", "reached", "reach_evaluations_mean")
 
 
 def main(argv=None) -> dict:
