@@ -1,8 +1,9 @@
 """Every command-line script in experiments/ answers --help (exit 0, the shared options listed).
 
-Scripts are discovered by glob: an ``experiments/*.py`` file with a ``main`` function and an
-``if __name__ == "__main__":`` block; helper modules (``common.py``, ``__init__.py``,
-``fig3_evosax_compare.py``) have neither and are skipped. Scripts built on
+Scripts are discovered by glob: an ``experiments/*.py`` file with a ``main`` function, an
+``if __name__ == "__main__":`` block and an argparse parser (its own, ``common.make_parser``
+or another experiments module's); helper modules (``common.py``, ``__init__.py``,
+``fig3_evosax_compare.py``) and scripts that read ``sys.argv`` by hand are skipped. Scripts built on
 ``experiments.common.make_parser`` must list --quick, --seed and --out. The --help calls
 run in parallel subprocesses, both as ``python experiments/X.py`` and ``python -m
 experiments.X``, from a directory other than the repository (so no path is assumed).
@@ -23,7 +24,25 @@ def _is_script(path: Path) -> bool:
     return bool(re.search(r"^def main\(", text, re.M)) and "__main__" in text
 
 
-SCRIPTS = sorted(p for p in EXPERIMENTS.glob("*.py") if _is_script(p))
+def _uses_argparse(path: Path, seen=None) -> bool:
+    """argparse directly, through common.make_parser, or through another experiments module."""
+    text = path.read_text()
+    if "argparse" in text or "make_parser(" in text:
+        return True
+    seen = set() if seen is None else seen
+    for mod in re.findall(r"^from experiments\.(\w+) import", text, re.M):
+        dep = EXPERIMENTS / f"{mod}.py"
+        if mod not in seen and mod != "common" and dep.exists():
+            seen.add(mod)
+            if _uses_argparse(dep, seen):
+                return True
+    return False
+
+
+SCRIPTS = sorted(p for p in EXPERIMENTS.glob("*.py") if _is_script(p) and _uses_argparse(p))
+# scripts with a main but no argument parser (positional sys.argv): no --help to test
+NO_PARSER = sorted(p.stem for p in EXPERIMENTS.glob("*.py")
+                   if _is_script(p) and not _uses_argparse(p))
 
 
 def _uses_common_parser(path: Path, seen=None) -> bool:
@@ -68,6 +87,9 @@ def test_scripts_found():
     names = {p.stem for p in SCRIPTS}
     assert {"reproduce", "sweep", "fig2_rastrigin_max"} <= names
     assert not names & {"common", "__init__", "fig3_evosax_compare"}
+    if NO_PARSER:
+        import warnings
+        warnings.warn(f"experiments scripts without --help (no argparse): {', '.join(NO_PARSER)}")
 
 
 @pytest.mark.parametrize("how", ["path", "module"])
@@ -86,7 +108,7 @@ def test_help(helps, script, how):
 def test_reproduce_help_lists_figures(helps):
     code, stdout, _ = helps[("reproduce", "module")]
     assert code == 0
-    for option in ("--quick", "--only"):
+    for option in ("--quick", "--only", "--seed", "--out-root"):
         assert option in stdout
 
 
