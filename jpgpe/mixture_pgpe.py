@@ -214,8 +214,8 @@ class MixturePGPE(Strategy):
         Args:
           key: PRNG key.
           hyperparams: a :class:`PGPEHyperparams` (default: the constructor's values).
-          mean: optional ``(num_params,)`` starting point; moves every component by the same
-            offset so the mixture's centre of the interval lands on it.
+          mean: optional ``(num_params,)`` starting point: the whole initial mixture is
+            shifted so that its mean is ``mean`` instead of the interval's centre.
         """
         hp = self._hyperparams_or_default(hyperparams)
         low, high = self.init_interval
@@ -241,7 +241,8 @@ class MixturePGPE(Strategy):
 
         Returns:
           ``(population, ask_state)``; for symmetric sampling the population is
-          ``[μ_k + ε; μ_k − ε]`` of shape ``(2P, n)``: row p and row P + p are a pair.
+          ``[μ_k + ε; μ_k − ε]`` of shape ``(2·num_pairs, n)``: rows p and num_pairs + p
+          are a pair.
         """
         mixture = state.mixture
         if mixture.means.shape != (self.num_components, self.num_params):

@@ -58,13 +58,31 @@ class _Carry(NamedTuple):
     num_nonfinite: Array
 
 
-def _raw_key(key) -> Array:
+def _raw_key(key, num_runs: int | None = None) -> Array:
+    """Raw uint32 key data: one key ``(2,)``, or with ``num_runs`` also per-run keys ``(R, 2)``."""
     key = jnp.asarray(key) if not isinstance(key, jax.Array) else key
     if jnp.issubdtype(key.dtype, jax.dtypes.prng_key):
-        return jax.random.key_data(key)
-    if key.shape != (2,) or key.dtype != jnp.uint32:
-        raise TypeError(f"key must be a PRNG key (jax.random.key or PRNGKey), got {key.dtype}{key.shape}")
+        key = jax.random.key_data(key)
+    allowed = [(2,)] + ([(num_runs, 2)] if num_runs is not None else [])
+    if key.shape not in allowed or key.dtype != jnp.uint32:
+        raise TypeError(
+            "key must be one PRNG key (jax.random.key or PRNGKey) or num_runs of them, "
+            f"got {key.dtype}{tuple(key.shape)}"
+        )
     return key
+
+
+def _run_keys(key, num_runs: int) -> tuple[Array, Array]:
+    """Initialisation and loop keys of every run.
+
+    One key is split into 2R keys; R per-run keys give each run ``split(key_r)``, so a
+    run's result depends only on its own key (seeds stay reproducible in any sweep).
+    """
+    key = _raw_key(key, num_runs)
+    if key.ndim == 1:
+        return jnp.split(jax.random.split(key, 2 * num_runs), 2)
+    pairs = jax.vmap(lambda k: jax.random.split(k))(key)
+    return pairs[:, 0], pairs[:, 1]
 
 
 def check_fitness_fn(fitness_fn: Callable, population_size: int, num_params: int, dtype) -> None:
@@ -131,7 +149,7 @@ def _make_chunk(strategy: Strategy, fitness_fn: Callable, sign: float):
             key=key,
             best_reward=jnp.where(better, ranked[i], carry.best_reward),
             best_params=jnp.where(better, population[i], carry.best_params),
-            num_nonfinite=carry.num_nonfinite + (~finite).sum(),
+            num_nonfinite=carry.num_nonfinite + (~finite).sum(dtype=jnp.int32),
         )
         return new, mean
 
@@ -165,7 +183,8 @@ def optimize(
     Args:
       strategy: a jpgpe strategy (PGPE, MPGPE, SysMPGPE, ES, ...).
       fitness_fn: maps a ``(P, num_params)`` batch to ``(P,)`` values, jit-able.
-      key: PRNG key; run r uses an independent key derived from it.
+      key: one PRNG key (run r uses an independent key derived from it), or ``num_runs``
+        keys (shape ``(R,)`` typed or ``(R, 2)`` raw), one per run.
       num_evaluations: budget of fitness evaluations per run; the loop does
         ``num_evaluations // strategy.population_size`` updates.
       num_runs: independent runs, vmapped.
@@ -182,7 +201,25 @@ def optimize(
       shard_runs: spread the runs over all local devices (``num_runs`` must divide evenly).
 
     Returns:
-      An :class:`OptimizeResult`.
+      An :class:`OptimizeResult`. ``L = min(num_log_points, updates)`` points are logged;
+      evaluations that do not fill a whole update are not spent.
+
+    Raises:
+      TypeError, ValueError: bad configuration, or a ``fitness_fn`` whose output has the
+        wrong shape or dtype (checked with ``jax.eval_shape`` before anything runs).
+      jpgpe.CheckpointError: ``resume`` from a corrupt checkpoint or one of another run
+        (its fingerprint covers the strategy, sizes, hyperparameters, sign and key).
+
+    ``fitness_fn`` is traced inside ``jit`` and ``vmap`` (over runs); it sees one run's
+    ``(population_size, num_params)`` batch. The progress bar shows evaluations per run and
+    the best value over all runs.
+
+    Example::
+
+        strategy = jpgpe.SysMPGPE(20, (-5.12, 5.12))
+        res = jpgpe.optimize(strategy, rastrigin, jax.random.key(0),
+                             num_evaluations=50_000, num_runs=10)
+        res.best_reward          # (10,)
     """
     if not isinstance(strategy, Strategy):
         raise TypeError(f"strategy must be a jpgpe strategy (PGPE, MPGPE, SysMPGPE, ES), got {type(strategy).__name__}")
@@ -209,7 +246,7 @@ def optimize(
     sign = 1.0 if maximize else -1.0
 
     schedule = _schedule(num_evaluations // pop, num_log_points)
-    init_keys, run_keys = jnp.split(jax.random.split(_raw_key(key), 2 * num_runs), 2)
+    init_keys, run_keys = _run_keys(key, num_runs)
     states = jax.jit(jax.vmap(strategy.init))(init_keys, hp)
     carry = _Carry(
         state=states,
@@ -232,7 +269,7 @@ def optimize(
         "num_log_points": num_log_points,
         "maximize": bool(maximize),
         "hyperparams": {k: [float(x).hex() for x in v] for k, v in zip(hp._fields, hp)},
-        "key": np.asarray(_raw_key(key)).tolist(),
+        "key": np.asarray(_raw_key(key, num_runs)).tolist(),
     }
     if resume and os.path.exists(checkpoint_path):
         (carry, logs), extra = ckpt.load(checkpoint_path, (carry, logs), fingerprint)

@@ -95,7 +95,9 @@ class Strategy:
         Args:
           state: the strategy state the population was asked from.
           ask_state: the second output of :meth:`ask`.
-          rewards: ``(population_size,)`` rewards; NaN/inf follow the non-finite policy.
+          rewards: ``(population_size,)`` rewards. A NaN or ±inf reward is treated as the
+            lowest finite reward of the batch; if none is finite the state is returned
+            unchanged.
 
         Returns:
           The new state.

@@ -254,3 +254,21 @@ def test_init_mean_sets_the_centre():
             np.testing.assert_allclose(s.center(state), target, rtol=1e-6)
         else:
             np.testing.assert_allclose(jpgpe.distributions.mixture_mean(state.mixture), target, rtol=1e-5, atol=1e-6)
+
+
+def test_per_run_keys_make_each_run_depend_only_on_its_key():
+    s = jpgpe.SysMPGPE(3, (-3.0, 3.0), num_components=3)
+    keys = jax.random.split(jax.random.key(8), 3)
+    many = jpgpe.optimize(s, sphere_max, keys, num_evaluations=200, num_runs=3, progress=False)
+    one = jpgpe.optimize(s, sphere_max, keys[2:], num_evaluations=200, num_runs=1, progress=False)
+    np.testing.assert_array_equal(many.best_params[2], one.best_params[0])
+    with pytest.raises(TypeError, match="num_runs"):
+        jpgpe.optimize(s, sphere_max, keys, num_evaluations=200, num_runs=2, progress=False)
+
+
+def test_optimize_runs_in_float64():
+    with jax.enable_x64(True):
+        s = jpgpe.SysMPGPE(3, (-3.0, 3.0), num_components=3, dtype=jnp.float64)
+        res = jpgpe.optimize(s, sphere_max, jax.random.key(0), num_evaluations=200, progress=False)
+        assert np.asarray(res.final_state.mixture.means).dtype == np.float64
+        assert np.all(np.isfinite(res.best_reward))
