@@ -170,6 +170,7 @@ def test_reproduce_runs_selected_figures(tmp_path, capsys):
     (["--evaluations", "abc"], "positive integer"),
     (["--algorithms", "pgpe,cmaes"], "unknown"),
     (["--lr", "-1"], "positive number"),
+    (["--quick", "--evaluations", "1"], "less than one update"),
 ])
 def test_cli_validation(argv, needle, capsys, tmp_path):
     from experiments import fig2_rastrigin_max as fig2
