@@ -399,8 +399,9 @@ def run_and_save(args: argparse.Namespace, name: str, strategy: Any, fitness_fn:
     runs = args.runs if runs is None else runs
     evaluations = args.evaluations if evaluations is None else evaluations
     if evaluations < strategy.population_size:
-        sys.exit(f"{args.experiment}: error: --evaluations {evaluations} is less than one update "
-                 f"of {name} ({strategy.population_size} evaluations)")
+        print(f"{args.experiment}: error: --evaluations {evaluations} is less than one update "
+              f"of {name} ({strategy.population_size} evaluations)", file=sys.stderr)
+        raise SystemExit(2)
     if progress_enabled(args):
         print(f"[{args.experiment}] {name}: {strategy!r}, {runs} runs x {evaluations:g} "
               f"evaluations", flush=True)
