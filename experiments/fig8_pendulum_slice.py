@@ -99,9 +99,15 @@ def main(argv=None):
         im = ax.imshow(ret, origin="lower", extent=ext, aspect="auto", cmap="viridis",
                        vmin=0, vmax=vmax, interpolation="nearest")
         fig.colorbar(im, ax=ax, label="return (steps within 0.14 rad of upright)")
-        by, bx = np.nonzero(bal)
-        ax.scatter(axis[bx], axis[by], s=30, facecolors="none", edgecolors="r", lw=0.8,
-                   label=f"balancing (return >= {threshold:g}): {bal.sum()} cells")
+        label = f"balancing (return >= {threshold:g}): {bal.sum()} cells"
+        if bal.sum() > 50:  # a region: outline it so the colours stay visible
+            ax.contour(axis, axis, bal.astype(float), levels=[0.5], colors="r",
+                       linewidths=0.8)
+            ax.plot([], [], "r-", lw=0.8, label=label)
+        else:  # isolated cells: circle each
+            by, bx = np.nonzero(bal)
+            ax.scatter(axis[bx], axis[by], s=30, facecolors="none", edgecolors="r", lw=0.8,
+                       label=label)
         ax.plot(w_angle[isp], w_bias[isp], "wx", ms=9, mew=2,
                 label=f"best spinning cell ({spin_ret[isp]:g})")
         ax.set_xlabel("angle weight w1")

@@ -252,11 +252,12 @@ def test_motor_is_underpowered():
 
 @pytest.mark.parametrize("simulator", ["analytic", "mjx"])
 def test_rollout_shapes_jit_vmap(simulator):
-    task = Pendulum(simulator=simulator, num_steps=40)
-    w = _random_controllers(5, seed=1)
+    task = Pendulum(simulator=simulator, num_steps=600)
+    w = np.vstack([_random_controllers(4, seed=1), [SPINNING_W]])
     r = task.rollout(w)
     assert r.shape == (5,) and r.dtype == jnp.float32
-    assert np.all((np.asarray(r) >= 0) & (np.asarray(r) <= 40))
+    assert np.all((np.asarray(r) >= 0) & (np.asarray(r) <= 600))
+    assert np.asarray(r)[-1] > 0  # the spinning controller passes the top within 6 s
     # usable inside someone else's jit and vmap (fitness_fn contract)
     r_jit = jax.jit(task.rollout)(jnp.asarray(w))
     np.testing.assert_array_equal(np.asarray(r_jit), np.asarray(r))
