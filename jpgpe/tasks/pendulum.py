@@ -20,7 +20,18 @@ experiments/PENDULUM_NOTES.md):
 Physics (both simulators): point-mass-like pole, 1 kg at 1 m (tiny inertia ``POLE_INERTIA``
 about its centre of mass so MuJoCo has a valid body), g = 9.81 m/s^2, viscous joint damping
 ``damping`` (N m s/rad), dt = 0.01 s, MuJoCo's semi-implicit Euler integrator with implicit
-damping, contacts and constraints disabled.
+damping, contacts and constraints disabled. One step, as MuJoCo does it (the damping force
+is on the right-hand side *and* in the implicit mass term)::
+
+    omega' = omega + dt * (u - b * omega - m g l sin(q)) / (I + dt * b);   q' = q + dt * omega'
+
+Damping: default 0.01 (small). Beware that it changes the task a lot: with b <= 0.05 the
+balancing optima are chaotic and narrower than 0.01 in weight space; b = 0.1 widens them so
+much that PGPE and SyS-MPGPE both find them (experiments/PENDULUM_NOTES.md).
+
+Simulators: ``"mjx"`` steps ``mujoco.mjx.step`` on the MJCF of :func:`make_mjcf`;
+``"analytic"`` is the formula above in plain JAX (about 20-40x faster on CPU). Both are
+``vmap`` over controllers of ``lax.scan`` over steps, jit-compiled once per batch shape.
 
 Torque ratio ``r = u_max / (m g l)``: default 0.25. With full-torque energy pumping from rest
 the pendulum then needs 3 direction reversals before it first enters the reward zone (the
