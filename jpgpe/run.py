@@ -37,6 +37,8 @@ class OptimizeResult(NamedTuple):
       num_nonfinite: ``(R,)`` NaN/inf values returned by the fitness function.
       final_state: the strategy states, batched over runs (leading axis R).
       final_key: ``(R, 2)`` the runs' PRNG keys after the last update.
+      strategy: ``repr`` of the strategy (its static configuration).
+      hyperparams: the hyperparameter NamedTuple used, each leaf ``(R,)`` (one per run).
     """
 
     best_reward: np.ndarray
@@ -48,6 +50,8 @@ class OptimizeResult(NamedTuple):
     num_nonfinite: np.ndarray
     final_state: Any
     final_key: np.ndarray
+    strategy: str
+    hyperparams: Any
 
 
 class _Carry(NamedTuple):
@@ -307,4 +311,6 @@ def optimize(
         num_nonfinite=np.asarray(carry.num_nonfinite),
         final_state=carry.state,
         final_key=np.asarray(carry.key),
+        strategy=repr(strategy),
+        hyperparams=hp,
     )

@@ -32,6 +32,7 @@ def test_result_shapes_and_budget():
     # best_params really scores best_reward
     np.testing.assert_allclose(np.asarray(sphere_max(res.best_params)), res.best_reward, rtol=1e-5)
     assert int(np.asarray(res.final_state.num_updates)[0]) == updates
+    assert res.strategy == repr(s) and res.hyperparams.lr_mu.shape == (3,)
 
 
 @pytest.mark.parametrize("name", sorted(jpgpe.STRATEGIES))
