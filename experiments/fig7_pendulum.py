@@ -16,7 +16,7 @@ The final search centre of every run is also classified by simulating it: ``bala
 (return >= the threshold), ``spinning`` (>= 2 full turns), or ``other``.
 
 The task is simulated with the analytic twin by default (``--simulator mjx`` for MuJoCo
-MJX: same dynamics to 1e-9 rad in float64, ~15x slower on CPU).
+MJX: same dynamics to 1e-9 rad in float64, 25-90x slower on a 2-core CPU).
 
     python experiments/fig7_pendulum.py                # full size
     python experiments/fig7_pendulum.py --quick        # seconds

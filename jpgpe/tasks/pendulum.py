@@ -30,7 +30,7 @@ balancing optima are chaotic and narrower than 0.01 in weight space; b = 0.1 wid
 much that PGPE and SyS-MPGPE both find them (experiments/PENDULUM_NOTES.md).
 
 Simulators: ``"mjx"`` steps ``mujoco.mjx.step`` on the MJCF of :func:`make_mjcf`;
-``"analytic"`` is the formula above in plain JAX (about 20-40x faster on CPU). Both are
+``"analytic"`` is the formula above in plain JAX (25-90x faster on a 2-core CPU). Both are
 ``vmap`` over controllers of ``lax.scan`` over steps, jit-compiled once per batch shape.
 
 Torque ratio ``r = u_max / (m g l)``: default 0.25. With full-torque energy pumping from rest
