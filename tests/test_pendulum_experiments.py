@@ -108,3 +108,14 @@ def test_bench_quick(tmp_path):
     for r in s["rows"]:
         assert r["run_s_median"] > 0 and r["compile_s"] > 0
         assert r["steps_per_s"] == pytest.approx(r["histories_per_s"] * r["steps"])
+
+
+def test_damping_sweep_collects_committed_results(tmp_path):
+    if not (ROOT / "results" / "fig7_pendulum" / "summary.json").exists():
+        pytest.skip("no committed Fig. 7 results")
+    _run("experiments/pendulum_damping_sweep.py", tmp_path)
+    s = json.loads((tmp_path / "summary.json").read_text())
+    assert {r["algorithm"] for r in s["rows"]} == {"SyS-MPGPE", "PGPE"}
+    for r in s["rows"]:
+        assert 0 <= r["centre balancing"] <= r["runs"] and r["damping"] >= 0
+    _png(tmp_path / "sweep.png")
