@@ -320,3 +320,12 @@ def test_balancing_controller_beats_spinning(simulator):
         rew = np.asarray(task.trajectory(wb[0])["reward"])
         runs = np.diff(np.flatnonzero(np.diff(np.r_[0, rew, 0])))[::2]
         assert runs.max() >= 200  # 2 s upright without a break
+
+
+def test_numpy_scalar_settings_build_a_valid_model():
+    task = Pendulum(torque_ratio=np.float64(0.2), damping=np.float32(0.5), dt=np.float64(0.005),
+                    num_steps=np.int64(3))
+    m = task.mj_model()
+    assert m.actuator_gear[0, 0] == pytest.approx(0.2 * 9.81)
+    assert m.dof_damping[0] == pytest.approx(0.5) and m.opt.timestep == pytest.approx(0.005)
+    assert task.rollout(np.zeros((1, 3))).shape == (1,)

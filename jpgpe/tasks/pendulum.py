@@ -68,6 +68,7 @@ __all__ = [
     "distance_from_upright",
     "in_reward_zone",
     "make_mjcf",
+    "energy_pumping_reversals",
 ]
 
 PENDULUM_INIT_INTERVAL = (-20.0, 20.0)  # paper: starting search interval for every weight
@@ -106,6 +107,7 @@ def in_reward_zone(qpos):
 
 def make_mjcf(u_max: float, damping: float, dt: float) -> str:
     """MJCF of the pendulum: hinge about y at the origin, point mass at (0, 0, -LENGTH)."""
+    u_max, damping, dt = float(u_max), float(damping), float(dt)  # repr of np.float64 is not XML
     return f"""
 <mujoco model="underpowered_pendulum">
   <compiler angle="radian" inertiafromgeom="false"/>
@@ -179,6 +181,9 @@ class Pendulum:
             raise ValueError(f"damping must be >= 0, got {self.damping!r}")
         if self.angle_origin not in ("down", "up"):
             raise ValueError(f'angle_origin must be "down" or "up", got {self.angle_origin!r}')
+        for name in ("torque_ratio", "damping", "dt", "angle_scale", "velocity_scale"):
+            object.__setattr__(self, name, float(getattr(self, name)))
+        object.__setattr__(self, "num_steps", int(self.num_steps))
         dtype = jnp.dtype(self.dtype)
         if dtype not in (jnp.dtype(jnp.float32), jnp.dtype(jnp.float64)):
             raise ValueError(f"dtype must be float32 or float64, got {dtype}")
