@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+import time
 from pathlib import Path
 
 if __package__ in (None, ""):
@@ -196,6 +197,7 @@ def run(argv=None, *, maximize: bool, experiment: str, doc: str, fig: str) -> di
         from experiments import fig3_evosax_compare as evosax_compare
         for i, which in enumerate(("PGPE", "SNES")):
             label = f"evosax {which}"
+            t0 = time.perf_counter()
             curves, info = evosax_compare.run(which, n, ras.rastrigin, jax.random.fold_in(key, 50 + i),
                                               runs=args.runs, evaluations=args.evaluations,
                                               population=args.compare_population,
@@ -203,7 +205,8 @@ def run(argv=None, *, maximize: bool, experiment: str, doc: str, fig: str) -> di
                                               box=box, std_init=args.compare_std_init)
             s = common.save_run(args.out, f"evosax_{which.lower()}", curves, meta,
                                 threshold=threshold, maximize=maximize,
-                                extra={"label": label, **info})
+                                extra={"label": label, **info,
+                                       "wall_s": round(time.perf_counter() - t0, 3)})
             results[label] = curves
             rows.append(common.summary_row(label, s, scale=scale))
 
