@@ -482,6 +482,7 @@ def plot_curves(path: Path | str, runs: Mapping[str, Any], *,
         if logy:
             ax.set_yscale("symlog", linthresh=1.0)
         ax.set_xlabel("evaluations")
+        ax.ticklabel_format(axis="x", style="sci", scilimits=(0, 3))
         ax.set_ylabel(ylabel)
         ax.set_title(f"{title} — {CURVE_TITLES.get(key, key)}" if title else
                      CURVE_TITLES.get(key, key), fontsize=10)

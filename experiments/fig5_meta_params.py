@@ -90,7 +90,7 @@ def main(argv=None) -> dict:
     curves, rows = {}, []
     for i, (a, b) in enumerate(settings):
         part = common.select_runs(res, slice(i * runs_per, (i + 1) * runs_per))
-        label = f"lr_mu=lr_sigma={a:g}, lr_pi={b:g}"
+        label = f"lr {a:g}, lr_pi {b:g}"
         s = common.save_run(args.out, f"lr{_tag(a)}_pi{_tag(b)}", part, meta,
                             threshold=threshold, maximize=True,
                             extra={"label": label, "lr_mu": a, "lr_sigma": a, "lr_pi": b})
@@ -99,7 +99,7 @@ def main(argv=None) -> dict:
         row = {"lr_mu=lr_sigma": a, "lr_pi": b, **{k: v for k, v in row.items() if k != "algorithm"}}
         rows.append(row)
     common.plot_curves(args.out / "fig5.png", curves, hline=ras.rastrigin_max(n), minmax=False,
-                       title=f"Fig. 5: SyS-MPGPE, {n}-D Rastrigin, meta-parameters",
+                       title=f"Fig. 5: SyS-MPGPE, {n}-D",
                        ylabel="Rastrigin value")
     common.write_json(args.out / "summary.json", {
         "wall_s_total": common.elapsed(meta), "rows": rows, "meta": meta})
