@@ -49,17 +49,18 @@ def classify_centers(task, params, threshold):
     return returns, turns, labels
 
 
-def run_protocol(args, proto, pairs, evaluations, task, meta, key):
+def run_protocol(args, proto, pairs, evaluations, task, meta, key, lr_scale=1.0):
     import jax
     import jpgpe
     from jpgpe.tasks.pendulum import NUM_PARAMS, PENDULUM_INIT_INTERVAL
 
     threshold = BALANCE_FRACTION * task.num_steps
+    lr = {k: v * lr_scale for k, v in LR.items()}
     strategies = {
         "sys_mpgpe": jpgpe.SysMPGPE(NUM_PARAMS, PENDULUM_INIT_INTERVAL, num_components=10,
-                                    num_pairs=pairs, **LR),
+                                    num_pairs=pairs, **lr),
         "pgpe": jpgpe.PGPE(NUM_PARAMS, PENDULUM_INIT_INTERVAL, num_pairs=pairs,
-                           lr_mu=LR["lr_mu"], lr_sigma=LR["lr_sigma"]),
+                           lr_mu=lr["lr_mu"], lr_sigma=lr["lr_sigma"]),
     }
     out, results = {}, {}
     for i, (name, strategy) in enumerate(strategies.items()):
@@ -67,7 +68,7 @@ def run_protocol(args, proto, pairs, evaluations, task, meta, key):
         res, summary = common.run_and_save(
             args, f"{proto}_{name}", strategy, task.rollout, key=k, meta=meta,
             threshold=threshold, evaluations=evaluations,
-            extra={"protocol": proto, "num_pairs": pairs, **LR})
+            extra={"protocol": proto, "num_pairs": pairs, **lr})
         centers = np.asarray(jax.vmap(strategy.center)(res.final_state))
         ret, turns, labels = classify_centers(task, centers, threshold)
         best_ret, _, best_labels = classify_centers(task, np.asarray(res.best_params), threshold)
@@ -109,6 +110,8 @@ def main(argv=None):
     parser.add_argument("--torque-ratio", type=common.positive_float, default=None)
     parser.add_argument("--damping", type=float, default=None)
     parser.add_argument("--velocity-scale", type=common.positive_float, default=1.0)
+    parser.add_argument("--big-lr-scale", type=common.positive_float, default=1.0,
+                        help="multiply all three learning rates of the 'big' protocol (1)")
     args = common.parse_args(
         parser, argv,
         defaults={"big_pairs": 1000, "big_evaluations": 500_000, "steps": 2000},
@@ -140,8 +143,9 @@ def main(argv=None):
         if proto not in sizes:
             parser.error(f"unknown protocol {proto!r}")
         pairs, evals = sizes[proto]
-        summaries, results = run_protocol(args, proto, pairs, evals, task, meta,
-                                          jax.random.fold_in(key, 100 + j))
+        summaries, results = run_protocol(
+            args, proto, pairs, evals, task, meta, jax.random.fold_in(key, 100 + j),
+            lr_scale=args.big_lr_scale if proto == "big" else 1.0)
         all_summaries[proto] = summaries
         labels = {"sys_mpgpe": "SyS-MPGPE", "pgpe": "PGPE"}
         common.plot_curves(
