@@ -1,0 +1,75 @@
+"""Run every benchmark in this folder, one after another, each in its own process.
+
+    python benchmarks/run_all.py --quick            # CI size; JSON into a temporary folder
+    python benchmarks/run_all.py --out DIR          # default sizes, JSON into DIR
+    python benchmarks/run_all.py --only evosax,paper_protocol
+
+Without ``--out``, default-size runs write into ``benchmarks/results/`` (the committed
+``<name>-<backend>.json`` files) and ``--quick`` runs into a fresh temporary folder, so a
+quick run never overwrites the full-size results. ``bench_pendulum.py`` runs too when it
+is present (its own output is a folder: ``<out>/pendulum``). Exits non-zero if a benchmark
+failed; prints a summary of each one's exit status and wall time.
+"""
+from __future__ import annotations
+
+import argparse
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+
+#: (name, script, takes a JSON path (True) or a folder (False) as --out)
+BENCHMARKS = [
+    ("paper_protocol", "bench_paper_protocol.py", True),
+    ("evosax", "bench_evosax.py", True),
+    ("large_batch", "bench_large_batch.py", True),
+    ("profile_step", "profile_step.py", True),
+    ("compare_versions", "compare_versions.py", True),
+    ("pendulum", "bench_pendulum.py", False),
+]
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--quick", action="store_true", help="CI-sized runs")
+    p.add_argument("--out", type=Path, default=None, help="folder for the results")
+    p.add_argument("--only", default=None, help="comma list of names: " +
+                   ",".join(b[0] for b in BENCHMARKS))
+    p.add_argument("--timeout", type=float, default=1800, help="seconds per benchmark")
+    args = p.parse_args(argv)
+    out = args.out
+    if out is None:
+        out = Path(tempfile.mkdtemp(prefix="jpgpe-bench-")) if args.quick else None
+    only = set(args.only.split(",")) if args.only else None
+    summary = []
+    for name, script, json_out in BENCHMARKS:
+        if only and name not in only:
+            continue
+        path = HERE / script
+        if not path.exists():
+            summary.append((name, "absent", 0.0))
+            continue
+        cmd = [sys.executable, str(path)] + (["--quick"] if args.quick else [])
+        if out is not None:
+            cmd += ["--out", str(out if json_out else out / name)]
+        elif not json_out:
+            pass  # the script's own default folder
+        print(f"\n=== {name}: {' '.join(cmd[1:])}", flush=True)
+        t0 = time.perf_counter()
+        try:
+            rc = subprocess.run(cmd, timeout=args.timeout).returncode
+        except subprocess.TimeoutExpired:
+            rc = "timeout"
+        summary.append((name, rc, time.perf_counter() - t0))
+    print("\n=== summary" + (f" (results in {out})" if out is not None else ""))
+    for name, rc, sec in summary:
+        print(f"  {name:15s} {('ok' if rc == 0 else rc)!s:8s} {sec:7.1f} s")
+    return 0 if all(rc in (0, "absent") for _, rc, _ in summary) else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
