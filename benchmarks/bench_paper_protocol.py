@@ -20,6 +20,12 @@ Two loops are timed:
   A − (B − A) is what a repeated call costs on top (tracing, loading the cached executable,
   setup, the centre evaluation); the first, cold call minus the run time is its compile time.
 
+* ``chunk`` (``--loops scan,chunk,optimize``): ``optimize``'s own chunk function (private
+  ``jpgpe.run._make_chunk``) compiled once and timed directly, like ``scan``. A direct check
+  found it costs the same per update as ``scan`` while the ``optimize`` difference B − A came
+  out about 25 % lower on a CPU (cause not established), so ``chunk`` is the precise number
+  for the library loop; ``optimize`` remains the end-to-end view, overheads included.
+
 Repeats of all strategies are interleaved (PGPE, SysMPGPE, MPGPE, ES, PGPE, ...), so the
 ratios between them are measured side by side.
 
@@ -80,6 +86,36 @@ def bench_scan(strats, fitness, evals, runs, repeats, key):
     return list(rows.values())
 
 
+def bench_chunk(strats, fitness, evals, runs, repeats, key):
+    """The library loop's own chunk (``jpgpe.run._make_chunk``, private), compiled once and
+    timed directly: the per-update cost of ``optimize`` without its per-call overheads."""
+    import jax
+    import jax.numpy as jnp
+    from jpgpe import run as jrun
+
+    calls, rows = {}, {}
+    for i, (name, s) in enumerate(strats.items()):
+        updates = max(1, evals // s.population_size)
+        states, keys = common.init_states(s, jax.random.fold_in(key, i), runs)
+        carry = jrun._Carry(state=states, key=jax.random.key_data(keys),
+                            best_reward=jnp.full((runs,), -jnp.inf),
+                            best_params=jnp.zeros((runs, s.num_params)),
+                            num_nonfinite=jnp.zeros((runs,), jnp.int32))
+        chunk = jax.vmap(jrun._make_chunk(s, fitness, 1.0), in_axes=(0, None))
+        compiled, compile_s = common.compile_jit(chunk, carry, updates, static_argnums=(1,))
+        calls[name] = (lambda c=compiled, a=carry: c(a))
+        rows[name] = {"strategy": name, "loop": "chunk", "population": s.population_size,
+                      "updates": updates, "evals_per_timing": runs * updates * s.population_size,
+                      "compile_s": compile_s}
+    timed = common.interleaved(calls, repeats)
+    for name, st in timed.items():
+        r = rows[name]
+        r.update(st)
+        r["evals_per_s"] = r["evals_per_timing"] / st["median_s"]
+        r["us_per_update"] = 1e6 * st["median_s"] / r["updates"]
+    return list(rows.values())
+
+
 def bench_optimize(strats, fitness, evals, runs, repeats, key):
     import jax
     import jpgpe
@@ -132,7 +168,7 @@ def main(argv=None):
     p.add_argument("--runs", type=int, default=NUM_RUNS)
     p.add_argument("--dim", type=int, default=NUM_PARAMS)
     p.add_argument("--strategies", default="PGPE,SysMPGPE,MPGPE,ES")
-    p.add_argument("--loops", default="scan,optimize", help="comma list of scan, optimize")
+    p.add_argument("--loops", default="scan,chunk,optimize", help="comma list of scan, chunk, optimize")
     args = p.parse_args(argv)
     evals = args.evals or (400 if args.quick else 10_000)
     repeats = args.repeats or (2 if args.quick else 5)
@@ -150,6 +186,11 @@ def main(argv=None):
     rows = []
     if "scan" in loops:
         rows += bench_scan(strats, rastrigin, evals, args.runs, repeats, key)
+    if "chunk" in loops:
+        try:
+            rows += bench_chunk(strats, rastrigin, evals, args.runs, repeats, key)
+        except (AttributeError, TypeError) as e:  # private API changed
+            print(f"chunk loop not measured ({type(e).__name__}: {e})")
     if "optimize" in loops:
         rows += bench_optimize(strats, rastrigin, evals, args.runs, repeats, key)
     ref = {r["loop"]: r["evals_per_s"] for r in rows if r["strategy"] == "PGPE"}
