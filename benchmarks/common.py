@@ -37,14 +37,9 @@ if str(ROOT) not in sys.path:  # run as `python benchmarks/x.py` from anywhere; 
 
 # -- the machine ------------------------------------------------------------------------
 def _cpu_model() -> str:
-    try:
-        with open("/proc/cpuinfo") as f:
-            for line in f:
-                if line.lower().startswith("model name"):
-                    return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or platform.machine()
+    from experiments.common import cpu_model  # one implementation for experiments and benchmarks
+
+    return cpu_model()
 
 
 def _version(module: str) -> str | None:
