@@ -76,6 +76,11 @@ def bench_scan(strats, fitness, evals, runs, repeats, key):
         rows[name] = {"strategy": name, "loop": "scan", "population": s.population_size,
                       "updates": updates, "evals_per_timing": runs * updates * s.population_size,
                       "compile_s": compile_s}
+    return _timed_rows(calls, rows, repeats)
+
+
+def _timed_rows(calls, rows, repeats):
+    """Time ``calls`` interleaved and add medians, evaluations/s and µs per update to ``rows``."""
     timed = common.interleaved(calls, repeats)
     for name, st in timed.items():
         r = rows[name]
@@ -107,13 +112,7 @@ def bench_chunk(strats, fitness, evals, runs, repeats, key):
         rows[name] = {"strategy": name, "loop": "chunk", "population": s.population_size,
                       "updates": updates, "evals_per_timing": runs * updates * s.population_size,
                       "compile_s": compile_s}
-    timed = common.interleaved(calls, repeats)
-    for name, st in timed.items():
-        r = rows[name]
-        r.update(st)
-        r["evals_per_s"] = r["evals_per_timing"] / st["median_s"]
-        r["us_per_update"] = 1e6 * st["median_s"] / r["updates"]
-    return list(rows.values())
+    return _timed_rows(calls, rows, repeats)
 
 
 def bench_optimize(strats, fitness, evals, runs, repeats, key):
