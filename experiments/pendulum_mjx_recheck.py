@@ -3,6 +3,7 @@
 Fig. 7 runs the analytic twin for speed; this checks that the centres' classification holds
 under MuJoCo MJX. Usage: python experiments/pendulum_mjx_recheck.py results/fig7_pendulum ...
 """
+import argparse
 import json
 import sys
 from pathlib import Path
@@ -33,5 +34,17 @@ def main(folders):
             print(f"  MJX returns      {mjx.tolist()}")
 
 
+def parse(argv=None):
+    p = argparse.ArgumentParser(description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("folders", nargs="+", type=Path,
+                   help="Fig. 7 result folders (each with summary.json and <run>_<algorithm>.json)")
+    args = p.parse_args(argv)
+    missing = [str(d) for d in args.folders if not (d / "summary.json").is_file()]
+    if missing:
+        p.error(f"no summary.json in: {', '.join(missing)} (give folders written by fig7_pendulum.py)")
+    return args.folders
+
+
 if __name__ == "__main__":
-    main(sys.argv[1:])
+    main(parse())
