@@ -55,7 +55,7 @@ def make_pieces(s, fitness_fn, updates, runs, key):
 
     from jpgpe import distributions as dist
     
-    n, P, K = s.num_params, s.num_samples, s.num_components
+    n, P = s.num_params, s.num_samples
     states, keys = common.init_states(s, key, runs)
     # a realistic mid-run state: run the real loop for a while
     warm = jax.jit(common.bare_scan(s, fitness_fn, 50))

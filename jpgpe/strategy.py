@@ -18,7 +18,6 @@ from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
-import numpy as np
 
 from . import normalization, validation
 
@@ -115,8 +114,3 @@ class Strategy:
 
     def _describe(self) -> dict[str, Any]:
         return {"num_params": self.num_params, "init_interval": self.init_interval}
-
-
-def as_array_tree(tree):
-    """Host copy of a pytree as NumPy arrays (for logging and checkpoints)."""
-    return jax.tree.map(np.asarray, tree)

@@ -1,5 +1,4 @@
 """jpgpe.optimize: shapes, sign convention, per-run hyperparameters, checkpoints, behaviour."""
-import os
 
 import jax
 import jax.numpy as jnp
