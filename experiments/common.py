@@ -50,6 +50,9 @@ RESULTS_ROOT = REPO_ROOT / "results"
 
 CURVES = ("best_so_far", "center_reward", "mean_reward")
 
+#: values of --shard: ``jpgpe.optimize``'s ``shard`` layouts, "none" for one device
+SHARD_CHOICES = ("none", "runs", "pairs")
+
 
 # --------------------------------------------------------------------------- command line
 
@@ -124,8 +127,19 @@ def make_parser(experiment: str, description: str | None = None, *, runs: int,
     p.add_argument("--log-points", type=positive_int, default=None,
                    help=f"log points per curve (default {log_points})")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
+    p.add_argument("--shard", choices=SHARD_CHOICES, default="none",
+                   help="spread each run set over all local devices (jpgpe.optimize's shard): "
+                        "'runs' (whole runs per device; --runs divisible by the device count), "
+                        "'pairs' (every update's samples split over the devices, for few runs "
+                        "with many pairs) or 'none' (default)")
     p.set_defaults(_defaults=dict(runs=runs, evaluations=evaluations, log_points=log_points))
     return p
+
+
+def shard_layout(args: argparse.Namespace) -> str | None:
+    """``jpgpe.optimize``'s ``shard`` for ``--shard`` (None for "none" or no such option)."""
+    value = getattr(args, "shard", "none")
+    return None if value == "none" else value
 
 
 def parse_args(parser: argparse.ArgumentParser, argv: Sequence[str] | None = None, *,
@@ -389,7 +403,8 @@ def run_and_save(args: argparse.Namespace, name: str, strategy: Any, fitness_fn:
                  extra: Mapping[str, Any] | None = None) -> tuple[Any, dict[str, Any]]:
     """Run ``jpgpe.optimize`` once (all runs vmapped) and :func:`save_run` its curves.
 
-    ``runs``/``evaluations`` default to ``args.runs``/``args.evaluations``. The summary gets
+    ``runs``/``evaluations`` default to ``args.runs``/``args.evaluations``; ``args.shard``
+    (``--shard``) chooses the device layout. The summary gets
     the strategy's description, its population size and the wall-clock time (compilation
     included). Returns ``(result, summary)``.
     """
@@ -408,7 +423,8 @@ def run_and_save(args: argparse.Namespace, name: str, strategy: Any, fitness_fn:
     t0 = time.perf_counter()
     res = jpgpe.optimize(strategy, fitness_fn, key, num_evaluations=evaluations,
                          num_runs=runs, maximize=maximize, hyperparams=hyperparams,
-                         num_log_points=args.log_points, progress=progress_enabled(args))
+                         num_log_points=args.log_points, progress=progress_enabled(args),
+                         shard=shard_layout(args))
     jax.block_until_ready(res.best_reward)
     wall = time.perf_counter() - t0
     total = float(np.asarray(res.evaluations)[-1]) * runs

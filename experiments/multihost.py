@@ -3,7 +3,8 @@
 Every process starts this same script with its own process id. They meet at a coordinator
 (process 0's host and a free port), split the runs into equal contiguous blocks (process p
 does runs p·R/N ... (p+1)·R/N − 1) and each runs ``jpgpe.optimize`` on its block, spread
-over its own local devices with ``shard_runs=True``. Then the per-run results are gathered
+over its own local devices with ``shard="runs"`` (``--shard pairs`` splits every update's
+samples over them instead, ``--shard none`` uses one). Then the per-run results are gathered
 to every process with ``multihost_utils.process_allgather`` and process 0 writes them.
 
 A meta-parameter sweep splits the same way: ``--lr-mu-grid 0.05,0.1,0.2,0.4`` gives run r
@@ -41,6 +42,8 @@ ROOT = Path(__file__).resolve().parent.parent
 if str(ROOT) not in sys.path:
     sys.path.append(str(ROOT))
 
+from experiments.common import SHARD_CHOICES  # noqa: E402
+
 STRATEGIES = ("PGPE", "SysMPGPE", "MPGPE", "ES")
 
 
@@ -66,7 +69,12 @@ def parse_args(argv=None):
     p.add_argument("--log-points", type=int, default=20)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--minimize", action="store_true", help="minimise Rastrigin (default: maximise)")
-    p.add_argument("--no-shard", action="store_true", help="do not shard runs over local devices")
+    p.add_argument("--shard", choices=SHARD_CHOICES, default="runs",
+                   help="layout over each process's local devices (jpgpe.optimize's shard): "
+                        "'runs' (default; one device when the block does not divide evenly), "
+                        "'pairs' (every update's samples split over the devices) or 'none'")
+    p.add_argument("--no-shard", dest="shard", action="store_const", const="none",
+                   help="the same as --shard none")
     p.add_argument("--out", type=Path, default=ROOT / "results" / "multihost")
     args = p.parse_args(argv)
     args.num_processes = int(args.num_processes or 1)
@@ -117,7 +125,10 @@ def block_of(process: int, num_processes: int, runs: int) -> range:
 
 
 def run_block(args, strategy, process: int):
-    """``jpgpe.optimize`` on this process's block of runs; returns (result, lr_mu, seconds)."""
+    """``jpgpe.optimize`` on this process's block of runs.
+
+    Returns ``(result, lr_mu, seconds, shard)``, ``shard`` the layout used (None: one device).
+    """
     import jax
     import numpy as np
 
@@ -135,12 +146,14 @@ def run_block(args, strategy, process: int):
         hp = hp._replace(lr_mu=lr_mu)
     elif hasattr(hp, "lr_mu"):
         lr_mu = np.full(len(runs), float(hp.lr_mu))
-    shard = not args.no_shard and len(runs) % jax.local_device_count() == 0
+    shard = None if args.shard == "none" else args.shard
+    if shard == "runs" and len(runs) % jax.local_device_count():
+        shard = None
     key = jax.random.fold_in(jax.random.key(args.seed), process)
     t0 = time.perf_counter()
     res = jpgpe.optimize(strategy, rastrigin, key, num_evaluations=args.evaluations,
                          num_runs=len(runs), maximize=not args.minimize, hyperparams=hp,
-                         num_log_points=args.log_points, progress=False, shard_runs=shard)
+                         num_log_points=args.log_points, progress=False, shard=shard)
     return res, lr_mu, time.perf_counter() - t0, shard
 
 

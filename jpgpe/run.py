@@ -4,6 +4,13 @@ Updates run in chunks: each chunk is one jit-compiled ``lax.scan`` over ``chunk_
 updates of all runs at once (``vmap``). Between chunks the host logs one curve point,
 advances the progress bar and, when asked, writes a checkpoint. Memory does not grow with
 the number of updates: only the logged points are kept.
+
+Devices (``optimize(shard=...)``): ``"runs"`` places the run axis of the carried state on a
+one-axis :class:`jax.sharding.Mesh` over the local devices (each device does whole runs);
+``"pairs"`` replicates the state and splits every update's samples (the population, its
+rewards and the ask-state leaves indexed by sample or pair) over the devices with
+``with_sharding_constraint`` inside the jitted chunk, so the fitness evaluations of one
+update run in parallel and the sums over pairs in ``tell`` become cross-device reductions.
 """
 from __future__ import annotations
 
@@ -134,13 +141,69 @@ def _schedule(num_updates: int, num_log_points: int) -> list[int]:
     return [length] * full + ([rest] if rest else [])
 
 
-def _make_chunk(strategy: Strategy, fitness_fn: Callable, sign: float):
-    """One run's chunk: ``lax.scan`` over updates, then the centre's value."""
+#: the layouts of ``optimize(shard=...)`` besides None (one device)
+SHARD_LAYOUTS = ("runs", "pairs")
+
+
+def _shard_layout(shard, shard_runs) -> str | None:
+    """``shard`` checked, with the older ``shard_runs=True`` read as ``shard="runs"``."""
+    if shard_runs:
+        if shard not in (None, "runs"):
+            raise ValueError(f"shard_runs=True means shard='runs'; it conflicts with shard={shard!r}")
+        shard = "runs"
+    if shard is not None and shard not in SHARD_LAYOUTS:
+        raise ValueError(f"shard must be None, 'runs' or 'pairs', got {shard!r}")
+    return shard
+
+
+def _sample_sizes(strategy: Strategy, num_devices: int) -> frozenset[int]:
+    """Leading sizes that index samples, which ``shard="pairs"`` splits over the devices.
+
+    The population's size and, for symmetric sampling, the number of pairs (the
+    perturbations ``(P, n)`` of a ``(2P, n)`` population); each must divide evenly.
+    """
+    pop = strategy.population_size
+    sizes = {"the population (samples per update)": pop}
+    if getattr(strategy, "sampling", None) == "symmetric":
+        sizes = {"the symmetric pairs per update (num_pairs)": pop // 2, **sizes}
+    for what, size in sizes.items():
+        if size % num_devices:
+            raise ValueError(
+                f"shard='pairs' needs {what} divisible by the {num_devices} local devices, "
+                f"got {size}; use a multiple of {num_devices}, or shard='runs' or None"
+            )
+    return frozenset(sizes.values())
+
+
+def _split_samples(mesh: jax.sharding.Mesh, sizes: frozenset[int]) -> Callable:
+    """Constrain every leaf whose leading axis indexes samples to be split over ``mesh``.
+
+    Called on one run's arrays inside ``vmap``: the run axis that vmap adds stays unsplit.
+    """
+    split = jax.sharding.NamedSharding(mesh, jax.sharding.PartitionSpec("pairs"))
+
+    def constrain(x):
+        if x.ndim and x.shape[0] in sizes:
+            return jax.lax.with_sharding_constraint(x, split)
+        return x
+
+    return lambda tree: jax.tree.map(constrain, tree)
+
+
+def _make_chunk(strategy: Strategy, fitness_fn: Callable, sign: float,
+                split: Callable | None = None):
+    """One run's chunk: ``lax.scan`` over updates, then the centre's value.
+
+    ``split`` places the population, its ask state and its rewards (None leaves the
+    placement to XLA).
+    """
+    if split is None:
+        split = lambda tree: tree  # noqa: E731
 
     def update(carry: _Carry, _):
         key, key_ask = jax.random.split(carry.key)
-        population, ask_state = strategy.ask(key_ask, carry.state)
-        values = jnp.asarray(fitness_fn(population)).astype(population.dtype)
+        population, ask_state = split(strategy.ask(key_ask, carry.state))
+        values = split(jnp.asarray(fitness_fn(population)).astype(population.dtype))
         rewards = sign * values
         finite = jnp.isfinite(rewards)
         state = strategy.tell(carry.state, ask_state, rewards)
@@ -180,6 +243,7 @@ def optimize(
     checkpoint_path: str | None = None,
     checkpoint_every: int = 10,
     resume: bool = False,
+    shard: str | None = None,
     shard_runs: bool = False,
 ) -> OptimizeResult:
     """Run ``num_runs`` independent optimisations of ``fitness_fn`` with ``strategy``.
@@ -202,7 +266,15 @@ def optimize(
         and at the end.
       resume: continue from ``checkpoint_path`` if it exists (the result is identical to an
         uninterrupted run).
-      shard_runs: spread the runs over all local devices (``num_runs`` must divide evenly).
+      shard: spread the work over all local devices (``jax.sharding``): None (one
+        device), ``"runs"`` (the run axis on a device mesh; ``num_runs`` must be divisible
+        by the device count; results bit-identical to one device) or ``"pairs"`` (the
+        samples of every update and their fitness evaluations split over the devices, the
+        state replicated: for few runs with many pairs per update; the population and, for
+        symmetric sampling, ``num_pairs`` must be divisible by the device count; the sums
+        over pairs become cross-device reductions, so results equal the one-device run's up
+        to float rounding).
+      shard_runs: the older spelling of ``shard="runs"`` (kept working).
 
     Returns:
       An :class:`OptimizeResult`. ``L = min(num_log_points, updates)`` points are logged;
@@ -215,8 +287,10 @@ def optimize(
         (its fingerprint covers the strategy, sizes, hyperparameters, sign and key).
 
     ``fitness_fn`` is traced inside ``jit`` and ``vmap`` (over runs); it sees one run's
-    ``(population_size, num_params)`` batch. The progress bar shows evaluations per run and
-    the best value over all runs.
+    ``(population_size, num_params)`` batch (with ``shard="pairs"`` one split into equal
+    contiguous row blocks, one per device; rows p and P + p of a symmetric pair may lie on
+    different devices). The progress bar shows evaluations per run and the best value over
+    all runs.
 
     Example::
 
@@ -239,11 +313,14 @@ def optimize(
         )
     if resume and checkpoint_path is None:
         raise ValueError("resume=True needs a checkpoint_path")
+    shard = _shard_layout(shard, shard_runs)
     devices = jax.local_devices()
-    if shard_runs and num_runs % len(devices):
+    if shard == "runs" and num_runs % len(devices):
         raise ValueError(
-            f"shard_runs needs num_runs divisible by the {len(devices)} local devices, got {num_runs}"
+            f"shard='runs' needs num_runs divisible by the {len(devices)} local devices, "
+            f"got {num_runs}"
         )
+    sample_sizes = _sample_sizes(strategy, len(devices)) if shard == "pairs" else None
     hp = _broadcast_hyperparams(strategy, hyperparams, num_runs)
     dtype = strategy.dtype or jnp.result_type(float)
     check_fitness_fn(fitness_fn, pop, strategy.num_params, dtype)
@@ -279,12 +356,16 @@ def optimize(
         (carry, logs), extra = ckpt.load(checkpoint_path, (carry, logs), fingerprint)
         carry = jax.tree.map(jnp.asarray, carry)
         done = int(extra["chunks_done"])
-    if shard_runs:
-        mesh = jax.sharding.Mesh(np.array(devices), ("runs",))
-        sharding = jax.sharding.NamedSharding(mesh, jax.sharding.PartitionSpec("runs"))
-        carry = jax.device_put(carry, sharding)
+    split = None
+    if shard is not None:
+        # "runs": each device holds whole runs; "pairs": every device holds every run's state
+        mesh = jax.sharding.Mesh(np.array(devices), (shard,))
+        spec = jax.sharding.PartitionSpec("runs") if shard == "runs" else jax.sharding.PartitionSpec()
+        carry = jax.device_put(carry, jax.sharding.NamedSharding(mesh, spec))
+        if shard == "pairs" and len(devices) > 1:  # (one device: the plain program)
+            split = _split_samples(mesh, sample_sizes)
 
-    chunk = _make_chunk(strategy, fitness_fn, sign)
+    chunk = _make_chunk(strategy, fitness_fn, sign, split)
     run_chunk = jax.jit(jax.vmap(chunk, in_axes=(0, None)), static_argnums=1)
     evaluations = np.cumsum(np.asarray(schedule) * pop)
     bar = tqdm(total=int(evaluations[-1]), initial=int(evaluations[done - 1]) if done else 0,

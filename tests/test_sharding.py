@@ -1,8 +1,13 @@
 """Multi-device and multi-process runs.
 
-* ``optimize(..., shard_runs=True)`` on 4 (faked) CPU devices gives exactly the results of
+* ``optimize(..., shard="runs")`` on 4 (faked) CPU devices gives exactly the results of
   the single-device run with the same key, and leaves the final state sharded over the 4
   devices along the run axis.
+* ``optimize(..., shard="pairs")`` on the same 4 devices gives the single-device results up
+  to float rounding (the sums over pairs become cross-device reductions), the fitness
+  function sees the population split into 4 row blocks, ``tell`` gets the perturbations
+  split the same way, and the final state is replicated on the 4 devices.
+* Both layouts refuse sizes that do not divide over the devices, with a clear message.
 * ``experiments/multihost.py`` as 2 processes on this machine (``jax.distributed`` with a
   localhost coordinator, gloo collectives, 2 faked devices each) gathers the same per-run
   results that one process gets by running the two blocks with the same keys.
@@ -34,41 +39,73 @@ def _env(devices: int) -> dict:
 
 
 SHARDED_CHECK = textwrap.dedent("""
-    import json, sys
+    import copy, json, sys
     import jax, numpy as np, jpgpe
     from jpgpe.tasks.rastrigin import rastrigin
+
+    FIELDS = ["best_reward", "best_params", "best_so_far", "center_reward", "mean_reward",
+              "num_nonfinite", "final_key"]
+
+    def compare(single, other, tol):
+        # close: |a - b| <= tol * (1 + |a|) elementwise (parameters are O(1), rewards O(100))
+        close = lambda a, b: bool(np.allclose(np.asarray(a), np.asarray(b), rtol=tol, atol=tol,
+                                              equal_nan=True))
+        leaves_a = jax.tree.leaves(single.final_state)
+        leaves_b = jax.tree.leaves(other.final_state)
+        big = max(leaves_b, key=lambda x: x.size)
+        return {
+            "state_equal": all(np.array_equal(np.asarray(a), np.asarray(b), equal_nan=True)
+                               for a, b in zip(leaves_a, leaves_b)),
+            "state_close": all(close(a, b) for a, b in zip(leaves_a, leaves_b)),
+            "results_equal": {f: bool(np.array_equal(getattr(single, f), getattr(other, f),
+                                                     equal_nan=True)) for f in FIELDS},
+            "results_close": {f: close(getattr(single, f), getattr(other, f)) for f in FIELDS},
+            "sharded_devices": len(big.sharding.device_set),
+            "shard_rows": [int(sh.data.shape[0]) for sh in big.addressable_shards],
+            "replicated": bool(big.sharding.is_fully_replicated),
+            "spec": str(getattr(big.sharding, "spec", "")),
+            "single_devices": len(leaves_a[0].sharding.device_set),
+        }
+
+    def spied(strategy, seen):
+        # the same strategy, whose tell reports the sharding of the perturbations it gets
+        class Spied(type(strategy)):
+            def tell(self, state, ask_state, rewards):
+                eps = ask_state.perturbations
+                jax.debug.inspect_array_sharding(eps, callback=lambda sh: seen.append(
+                    ["perturbations", list(eps.shape), list(sh.spec), len(sh.device_set)]))
+                return super().tell(state, ask_state, rewards)
+        out = copy.copy(strategy)
+        out.__class__ = Spied
+        return out
+
+    def spied_fitness(seen):
+        def fitness(x):  # reports the sharding of each batch it is given
+            jax.debug.inspect_array_sharding(x, callback=lambda sh: seen.append(
+                ["fitness", list(x.shape), list(sh.spec), len(sh.device_set)]))
+            return rastrigin(x)
+        return fitness
 
     out = {"devices": len(jax.local_devices())}
     box = (-5.12, 5.12)
     strategies = {
-        "SysMPGPE": jpgpe.SysMPGPE(12, box, num_components=4),
-        "PGPE": jpgpe.PGPE(12, box, num_pairs=2),
+        "SysMPGPE": jpgpe.SysMPGPE(12, box, num_components=4, num_pairs=8),
+        "PGPE": jpgpe.PGPE(12, box, num_pairs=8),
         "ES": jpgpe.ES(12, box, num_parents=2, num_offspring=6),
     }
     for name, s in strategies.items():
         runs = 8 if name != "ES" else 4
-        kw = dict(num_evaluations=24 * s.population_size, num_runs=runs, num_log_points=3,
+        kw = dict(num_evaluations=12 * s.population_size, num_runs=runs, num_log_points=3,
                   progress=False)
         single = jpgpe.optimize(s, rastrigin, jax.random.key(3), **kw)
-        sharded = jpgpe.optimize(s, rastrigin, jax.random.key(3), shard_runs=True, **kw)
-        leaves_a = jax.tree.leaves(single.final_state)
-        leaves_b = jax.tree.leaves(sharded.final_state)
-        same = [bool(np.array_equal(np.asarray(a), np.asarray(b), equal_nan=True)) for a, b in zip(leaves_a, leaves_b)]
-        close = [bool(np.allclose(np.asarray(a), np.asarray(b), rtol=1e-6, atol=0, equal_nan=True))
-                 for a, b in zip(leaves_a, leaves_b)]
-        fields = ["best_reward", "best_params", "best_so_far", "center_reward", "mean_reward",
-                  "num_nonfinite", "final_key"]
-        results_equal = {f: bool(np.array_equal(getattr(single, f), getattr(sharded, f),
-                                                equal_nan=True)) for f in fields}
-        big = max(leaves_b, key=lambda x: x.size)
-        out[name] = {
-            "state_equal": all(same), "state_close": all(close), "results_equal": results_equal,
-            "sharded_devices": len(big.sharding.device_set),
-            "shard_rows": [int(sh.data.shape[0]) for sh in big.addressable_shards],
-            "runs": runs,
-            "spec": str(getattr(big.sharding, "spec", "")),
-            "single_devices": len(leaves_a[0].sharding.device_set),
-        }
+        sharded = jpgpe.optimize(s, rastrigin, jax.random.key(3), shard="runs", **kw)
+        out[name] = {"runs": runs, **compare(single, sharded, 1e-6)}
+        if name == "ES":
+            continue
+        seen = []
+        pairs = jpgpe.optimize(spied(s, seen), spied_fitness(seen), jax.random.key(3),
+                               shard="pairs", **kw)
+        out[name + "/pairs"] = {"runs": runs, "seen": seen, **compare(single, pairs, 1e-5)}
     print("RESULT " + json.dumps(out))
 """)
 
@@ -107,20 +144,137 @@ def test_final_state_is_sharded_over_runs(sharded_run, name):
     assert r["single_devices"] == 1
 
 
-def test_shard_runs_needs_divisible_runs():
+@pytest.mark.parametrize("name", ["SysMPGPE", "PGPE"])
+def test_pairs_sharded_close_to_single_device(sharded_run, name):
+    r = sharded_run[name + "/pairs"]
+    assert r["state_close"], r  # 1e-5 (float32): only the order of the sums differs
+    assert all(r["results_close"].values()), r["results_close"]
+    for field in ("num_nonfinite", "final_key"):  # integers: exactly equal
+        assert r["results_equal"][field], r["results_equal"]
+
+
+@pytest.mark.parametrize("name", ["SysMPGPE", "PGPE"])
+def test_pairs_split_over_devices(sharded_run, name):
+    r = sharded_run[name + "/pairs"]
+    seen = {(what, tuple(shape)): (tuple(spec), devices) for what, shape, spec, devices in r["seen"]}
+    # one run's batch of 2 x 8 pairs: rows split over the 4 devices, the run axis (added by
+    # vmap) not split
+    assert seen[("fitness", (16, 12))] == ((None, "pairs"), 4), seen
+    assert seen[("perturbations", (8, 12))] == ((None, "pairs"), 4), seen
+    assert seen[("fitness", (1, 12))] == ((), 4), seen  # the centre's value: on every device
+    # the state stays whole on every device
+    assert r["replicated"] and r["sharded_devices"] == 4, r
+    assert r["shard_rows"] == [r["runs"]] * 4, r
+
+
+def test_refuses_sizes_that_do_not_divide():
     code = textwrap.dedent("""
+        import json
         import jax, jpgpe
         from jpgpe.tasks.rastrigin import rastrigin
-        try:
-            jpgpe.optimize(jpgpe.PGPE(4), rastrigin, jax.random.key(0), num_evaluations=8,
-                           num_runs=6, shard_runs=True, progress=False)
-        except ValueError as e:
-            print("RESULT " + __import__("json").dumps({"error": str(e)}))
-        else:
-            print('RESULT {"error": null}')
+        cases = {
+            "runs_indivisible": (jpgpe.PGPE(4), dict(num_runs=6, shard="runs")),
+            "runs_alias": (jpgpe.PGPE(4), dict(num_runs=6, shard_runs=True)),
+            "pairs_indivisible": (jpgpe.PGPE(4, num_pairs=6), dict(shard="pairs")),
+            "pairs_half": (jpgpe.SysMPGPE(4, num_pairs=2), dict(shard="pairs")),  # 4 samples
+            "population_indivisible": (jpgpe.ES(4, num_parents=2, num_offspring=6),
+                                       dict(shard="pairs")),
+            "baseline_indivisible": (jpgpe.MPGPE(4, num_samples=6), dict(shard="pairs")),
+        }
+        out = {}
+        for name, (strategy, kw) in cases.items():
+            try:
+                jpgpe.optimize(strategy, rastrigin, jax.random.key(0), num_evaluations=12,
+                               progress=False, **kw)
+            except ValueError as e:
+                out[name] = str(e)
+            else:
+                out[name] = None
+        print("RESULT " + json.dumps(out))
     """)
     r = _run(code, devices=4, timeout=120)
-    assert r["error"] and "divisible" in r["error"]
+    for name, error in r.items():
+        assert error and "divisible by the 4 local devices" in error, (name, error)
+    assert "num_runs" in r["runs_indivisible"] and "got 6" in r["runs_alias"]
+    assert "num_pairs" in r["pairs_indivisible"] and "got 6" in r["pairs_indivisible"]
+    assert "num_pairs" in r["pairs_half"] and "got 2" in r["pairs_half"]
+    assert "population" in r["population_indivisible"] and "got 6" in r["population_indivisible"]
+    assert "population" in r["baseline_indivisible"]
+
+
+@pytest.mark.parametrize("kw, needle", [
+    (dict(shard="devices"), "shard must be None, 'runs' or 'pairs'"),
+    (dict(shard="none"), "shard must be None"),
+    (dict(shard_runs=True, shard="pairs"), "conflicts"),
+])
+def test_bad_shard_argument(kw, needle):
+    import jax
+
+    import jpgpe
+    from jpgpe.tasks.rastrigin import rastrigin
+
+    with pytest.raises(ValueError, match=needle):
+        jpgpe.optimize(jpgpe.PGPE(4), rastrigin, jax.random.key(0), num_evaluations=8,
+                       progress=False, **kw)
+
+
+def test_pairs_on_one_device_is_the_plain_run():
+    import jax
+
+    import jpgpe
+    from jpgpe.tasks.rastrigin import rastrigin
+
+    if len(jax.local_devices()) != 1:
+        pytest.skip("needs one local device")
+    s = jpgpe.PGPE(4, num_pairs=3)
+    kw = dict(num_evaluations=5 * s.population_size, num_runs=2, num_log_points=1, progress=False)
+    a = jpgpe.optimize(s, rastrigin, jax.random.key(1), **kw)
+    b = jpgpe.optimize(s, rastrigin, jax.random.key(1), shard="pairs", **kw)
+    np.testing.assert_array_equal(b.best_so_far, a.best_so_far)
+    for x, y in zip(jax.tree.leaves(a.final_state), jax.tree.leaves(b.final_state)):
+        np.testing.assert_array_equal(np.asarray(y), np.asarray(x))
+
+
+@pytest.mark.parametrize("argv, layout", [([], None), (["--shard", "none"], None),
+                                           (["--shard", "runs"], "runs"),
+                                           (["--shard", "pairs"], "pairs")])
+def test_experiment_scripts_shard_option(tmp_path, monkeypatch, argv, layout):
+    import jpgpe
+    from experiments import common
+
+    parser = common.make_parser("t", runs=2, evaluations=8)
+    args = common.parse_args(parser, ["--out", str(tmp_path), *argv])
+    assert common.shard_layout(args) == layout
+    seen = {}
+
+    def fake_optimize(*a, **kw):  # what run_and_save passes on
+        seen.update(kw)
+        raise RuntimeError("stop")
+
+    monkeypatch.setattr(jpgpe, "optimize", fake_optimize)
+    with pytest.raises(RuntimeError, match="stop"):
+        common.run_and_save(args, "x", jpgpe.PGPE(2), lambda x: x.sum(-1), key=0, meta={})
+    assert seen["shard"] == layout
+
+
+def test_experiment_scripts_refuse_unknown_shard(tmp_path, capsys):
+    from experiments import common
+
+    parser = common.make_parser("t", runs=2, evaluations=8)
+    with pytest.raises(SystemExit):
+        common.parse_args(parser, ["--out", str(tmp_path), "--shard", "devices"])
+    assert "invalid choice" in capsys.readouterr().err
+
+
+def test_multihost_shard_option():
+    sys.path.insert(0, str(ROOT / "experiments"))
+    try:
+        import multihost
+    finally:
+        sys.path.remove(str(ROOT / "experiments"))
+    assert multihost.parse_args([]).shard == "runs"
+    assert multihost.parse_args(["--no-shard"]).shard == "none"
+    assert multihost.parse_args(["--shard", "pairs"]).shard == "pairs"
 
 
 def _free_port() -> int:
