@@ -41,13 +41,18 @@ def import_commit(commit: str):
     return importlib.import_module(name), sha
 
 
-def make(lib, name, n):
+# learning rates (α_μ, α_σ, α_π): Fig. 2's, or the library defaults that bench_evosax.py uses
+RATES = {"fig2": (0.0125, 0.0125, 0.00625), "standard": (0.2, 0.2, 0.1)}
+
+
+def make(lib, name, n, rates="fig2"):
     box = (-5.12, 5.12)
+    lr_mu, lr_sigma, lr_pi = RATES[rates]
     if name == "PGPE":
-        return lib.PGPE(n, box, num_pairs=1, lr_mu=0.0125, lr_sigma=0.0125)
+        return lib.PGPE(n, box, num_pairs=1, lr_mu=lr_mu, lr_sigma=lr_sigma)
     if name == "SysMPGPE":
-        return lib.SysMPGPE(n, box, num_components=10, num_pairs=1, lr_mu=0.0125,
-                            lr_sigma=0.0125, lr_pi=0.00625)
+        return lib.SysMPGPE(n, box, num_components=10, num_pairs=1, lr_mu=lr_mu,
+                            lr_sigma=lr_sigma, lr_pi=lr_pi)
     raise ValueError(name)
 
 
@@ -59,6 +64,8 @@ def main(argv=None):
     p.add_argument("--dim", type=int, default=200)
     p.add_argument("--strategies", default="PGPE,SysMPGPE")
     p.add_argument("--no-evosax", action="store_true")
+    p.add_argument("--rates", choices=sorted(RATES), default="fig2",
+                   help="learning rates: Fig. 2's (default) or the standard 0.2/0.2/0.1 of bench_evosax.py")
     args = p.parse_args(argv)
     updates = args.updates or (200 if args.quick else 5000)
     repeats = args.repeats or (3 if args.quick else 7)
@@ -76,7 +83,7 @@ def main(argv=None):
     calls, info = {}, {}
     for i, sname in enumerate(args.strategies.split(",")):
         for label, lib in (("new", jpgpe), (f"base {sha}", base)):
-            s = make(lib, sname, args.dim)
+            s = make(lib, sname, args.dim, args.rates)
             states, keys = common.init_states(s, jax.random.fold_in(key, i), args.runs)
             f, c = common.compile_jit(common.bare_scan(s, rastrigin, updates), states, keys)
             calls[f"{sname} {label}"] = (lambda f=f, a=(states, keys): f(*a))
@@ -115,7 +122,8 @@ def main(argv=None):
         print(f"  {k:34s} {r['median']:.3f}  [{r['q1']:.3f}, {r['q3']:.3f}]")
     path = common.write_json("compare_versions", {
         "config": {"base_commit": sha, "num_params": args.dim, "num_runs": args.runs,
-                   "updates_per_timing": updates, "repeats": repeats, "quick": args.quick},
+                   "updates_per_timing": updates, "repeats": repeats, "quick": args.quick,
+                   "rates": dict(zip(("lr_mu", "lr_sigma", "lr_pi"), RATES[args.rates]))},
         "rows": rows, "ratios": ratios}, args.out)
     print(f"wrote {path}")
 

@@ -22,11 +22,14 @@ medians reported. The pieces:
   ask (full)         ``strategy.ask``: its key split, component choice, noise, and the
                      gather (μ and σ of the chosen components, ε = z·σ, population μ ± ε)
   fitness            Rastrigin of the (2, n) population
-  tell: gradient     reward factors and the (P, K, n) masked scatter into the K components
-  tell: gradient+apply  the gradient, then the optax update, the α-scaled step, the
-                     finiteness guard and the projection (π onto the simplex, σ floor)
+  tell: gradient     reward factors and the per-pair (P, n) contributions of the chosen
+                     components (all the default sparse tell needs before writing them)
+  tell: dense scatter+apply  those contributions scattered into (K, n) arrays by (P, K, n)
+                     masks, then the optax update, the α-scaled step, the finiteness guard
+                     and the projection (the path of a stateful optax optimiser)
   tell: projection   the projection alone (part of "apply")
-  tell: full         ``strategy.tell`` (non-finite policy, baseline, gradient, apply)
+  tell: full         ``strategy.tell`` (non-finite policy, baseline, gradient, apply; the
+                     sparse write of the chosen entries with the default plain step)
   full step          split + ask + fitness + tell: the bare loop's update
 
 It also counts the HLO instructions of the full step's loop body that do work (fusions,
@@ -98,8 +101,12 @@ def make_pieces(s, fitness_fn, updates, runs, key):
     hp_of = lambda st: st.hyperparams
 
     def gradient(state, ask, r):
-        return s._symmetric_gradient(state.mixture, ask, r, state.baseline, jnp.max(r) + 1.0,
-                                     hp_of(state))
+        """Per-pair contributions (P, n) of the chosen components (the sparse tell's input)."""
+        return s._pair_gradients(ask, r, state.baseline, jnp.max(r) + 1.0, hp_of(state))
+
+    def dense_gradient(state, ask, r):
+        """The same scattered into (K, n) arrays (the dense optax path's input)."""
+        return s._scatter(dist.component_mask(ask.components, s.num_components), *gradient(state, ask, r))
 
     pieces = {
         "harness": (scan_piece(lambda st: jnp.zeros(())), (states, (zeros,))),
@@ -112,8 +119,8 @@ def make_pieces(s, fitness_fn, updates, runs, key):
         "ask (full)": (scan_piece(lambda st, k: s.ask(k, st)), (states, (zeros, step_keys))),
         "fitness": (scan_piece(lambda st, x: fitness_fn(x)), (states, (zeros, ask_pops))),
         "tell: gradient": (scan_piece(gradient), (states, (zeros, ask_states, rewards))),
-        "tell: gradient+apply": (scan_state_piece(lambda st, a, r: st._replace(
-            mixture=s._apply(st, gradient(st, a, r))[0])), (states, (ask_states, rewards))),
+        "tell: dense scatter+apply": (scan_state_piece(lambda st, a, r: st._replace(
+            mixture=s._apply(st, dense_gradient(st, a, r))[0])), (states, (ask_states, rewards))),
         "tell: projection": (scan_state_piece(lambda st, r: st._replace(
             mixture=s._project({"means": st.mixture.means + 1e-6 * r.mean(),
                                 "stds": st.mixture.stds, "weights": st.mixture.weights}))),

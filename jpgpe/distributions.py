@@ -161,9 +161,9 @@ def component_mask(components: Array, num_components: int) -> Array:
 
 
 def take_components(values: Array, components: Array) -> Array:
-    """Select ``values[components[s, i], i]``: ``(K, n), (S, n) -> (S, n)``."""
-    mask = component_mask(components, values.shape[-2])
-    return jnp.sum(jnp.where(mask, values, 0), axis=-2)
+    """Select ``values[components[s, i], i]``: ``(K, n), (S, n) -> (S, n)`` (a gather)."""
+    values = jnp.broadcast_to(values, (values.shape[-2], components.shape[-1]))
+    return jnp.take_along_axis(values, components, axis=-2)
 
 
 def sample(key: Array, mixture: Mixture, num_samples: int) -> tuple[Array, Array]:
@@ -176,7 +176,7 @@ def sample(key: Array, mixture: Mixture, num_samples: int) -> tuple[Array, Array
     return centres + eps, components
 
 
-def sample_symmetric(key: Array, mixture: Mixture, num_pairs: int, return_stds: bool = False):
+def sample_symmetric(key: Array, mixture: Mixture, num_pairs: int, return_chosen: bool = False):
     """Symmetric pairs about the chosen components' means (Sec. II-F).
 
     For each pair and parameter a component k is chosen with probability π_ik and
@@ -184,22 +184,22 @@ def sample_symmetric(key: Array, mixture: Mixture, num_pairs: int, return_stds: 
     serves both the component choice and the noise.
 
     Returns:
-      ``(centres, perturbations, components)``, each ``(num_pairs, n)``, and the chosen
-      components' standard deviations when ``return_stds``.
+      ``(centres, perturbations, components)``, each ``(num_pairs, n)``; with
+      ``return_chosen`` also a :class:`Mixture` of ``(num_pairs, n)`` leaves holding the
+      chosen components' π, μ (the centres) and σ.
     """
     shape, dtype = (num_pairs, mixture.num_params), mixture.means.dtype
     if mixture.num_components == 1:
         z = jax.random.normal(key, shape, dtype)
-        centres, stds = jnp.broadcast_to(mixture.means, shape), jnp.broadcast_to(mixture.stds, shape)
         components = jnp.zeros(shape, jnp.int32)
+        pick = lambda values: jnp.broadcast_to(values, shape)
     else:
         u, z = _uniforms_and_normals(key, shape, dtype)
         components = _components_from_uniform(mixture, u)
-        mask = component_mask(components, mixture.num_components)
-        centres = jnp.sum(jnp.where(mask, mixture.means, 0), axis=-2)
-        stds = jnp.sum(jnp.where(mask, mixture.stds, 0), axis=-2)
-    out = (centres, z * stds, components)
-    return out + (stds,) if return_stds else out
+        pick = lambda values: take_components(values, components)
+    chosen = Mixture(*(pick(leaf) for leaf in mixture))
+    out = (chosen.means, z * chosen.stds, components)
+    return out + (chosen,) if return_chosen else out
 
 
 def mode_point(mixture: Mixture) -> Array:

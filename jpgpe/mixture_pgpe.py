@@ -29,7 +29,7 @@ from . import normalization as norm
 from . import validation
 from .distributions import Mixture
 from .optimizers import paper_step
-from .strategy import Strategy
+from .strategy import Strategy, keep_unless
 
 Array = jax.Array
 
@@ -75,11 +75,11 @@ class PGPEState(NamedTuple):
 
 class SymmetricAsk(NamedTuple):
     """What ``tell`` needs from a symmetric ``ask``: ``(P, n)`` perturbations, the chosen
-    components and their standard deviations."""
+    components, and those components' π, μ, σ (a :class:`Mixture` of ``(P, n)`` leaves)."""
 
     perturbations: Array
     components: Array
-    stds: Array
+    chosen: Mixture
 
 
 class BaselineAsk(NamedTuple):
@@ -169,6 +169,13 @@ class MixturePGPE(Strategy):
                 f"got {type(optimizer).__name__}"
             )
         self.optimizer = optimizer if optimizer is not None else paper_step()
+        # With the paper's plain (stateless) step, an update that moves one component per
+        # parameter (one pair, or K = 1) is applied to those entries only (_sparse_tell).
+        self._sparse = (
+            optimizer is None
+            and sampling == "symmetric"
+            and (self.num_components == 1 or self.num_samples == 1)
+        )
         if init_std is not None:
             validation.positive("init_std", init_std)
         self.init_std = init_std
@@ -251,26 +258,44 @@ class MixturePGPE(Strategy):
                 f"({self.num_components}, {self.num_params}) (num_components, num_params)"
             )
         if self.sampling == "symmetric":
-            centres, eps, comps, stds = dist.sample_symmetric(
-                key, mixture, self.num_samples, return_stds=True
+            centres, eps, comps, chosen = dist.sample_symmetric(
+                key, mixture, self.num_samples, return_chosen=True
             )
             population = jnp.concatenate([centres + eps, centres - eps], axis=0)
-            return population, SymmetricAsk(eps, comps, stds)
+            return population, SymmetricAsk(eps, comps, chosen)
         samples, comps = dist.sample(key, mixture, self.num_samples)
         return samples, BaselineAsk(samples, comps)
 
     def _tell(self, state: PGPEState, ask_state, rewards: Array) -> PGPEState:
         hp = state.hyperparams
-        best = jnp.maximum(state.best_reward, rewards.max())
-        m = norm.reference_maximum(hp.max_reward, best)
-        # The first update has no history: start the baseline at this batch's mean, so
-        # its σ/π factors are zero while its μ step (which needs no baseline) is taken.
-        baseline = jnp.where(state.num_updates == 0, rewards.mean(), state.baseline)
+        best, m, baseline = self._reward_statistics(state, rewards)
         if self.sampling == "symmetric":
-            grads = self._symmetric_gradient(state.mixture, ask_state, rewards, baseline, m, hp)
+            per_pair = self._pair_gradients(ask_state, rewards, baseline, m, hp)
+            mask = dist.component_mask(ask_state.components, self.num_components)
+            grads = self._scatter(mask, *per_pair)
         else:
             grads = self._baseline_gradient(state.mixture, ask_state, rewards, baseline, m, hp)
         mixture, opt_state = self._apply(state, grads)
+        return self._next_state(state, mixture, opt_state, rewards, baseline, best)
+
+    def _guarded_tell(self, state: PGPEState, ask_state, rewards: Array, any_finite) -> PGPEState:
+        if not self._sparse:
+            return super()._guarded_tell(state, ask_state, rewards, any_finite)
+        return self._sparse_tell(state, ask_state, rewards, any_finite)
+
+    @staticmethod
+    def _reward_statistics(state: PGPEState, rewards: Array):
+        """``(best reward seen, m of Sec. II-G, baseline b for this update)``."""
+        best = jnp.maximum(state.best_reward, rewards.max())
+        m = norm.reference_maximum(state.hyperparams.max_reward, best)
+        # The first update has no history: start the baseline at this batch's mean, so
+        # its σ/π factors are zero while its μ step (which needs no baseline) is taken.
+        baseline = jnp.where(state.num_updates == 0, rewards.mean(), state.baseline)
+        return best, m, baseline
+
+    @staticmethod
+    def _next_state(state: PGPEState, mixture, opt_state, rewards, baseline, best) -> PGPEState:
+        hp = state.hyperparams
         return PGPEState(
             mixture=mixture,
             opt_state=opt_state,
@@ -285,18 +310,21 @@ class MixturePGPE(Strategy):
         return dist.mode_point(state.mixture)
 
     # -- gradient estimates -------------------------------------------------------------
-    def _symmetric_gradient(self, mixture, ask: SymmetricAsk, rewards, baseline, m, hp):
-        """ĝ from symmetric pairs with simplified responsibilities (Eq. 13-16)."""
+    def _pair_gradients(self, ask: SymmetricAsk, rewards, baseline, m, hp):
+        """Per-pair ĝ of the chosen components, simplified responsibilities (Eq. 13-16).
+
+        Returns ``(g_mu, g_std, g_pi)``, each ``(P, n)``: pair p's contribution to the
+        component it chose for each parameter.
+        """
         r_plus, r_minus = jnp.split(rewards, 2)
         f_mu, f_spread = norm.symmetric_factors(
             r_plus, r_minus, baseline, m, self.normalize, hp.min_factor
         )
-        eps, std = ask.perturbations, ask.stds
+        eps, std = ask.perturbations, ask.chosen.stds
         g_mu = f_mu[:, None] * eps  # Eq. 14 / 16 (the σ² of Eq. 13 cancels with α_i = α σ²)
         g_std = self._spread_factor(f_spread)[:, None] * (eps**2 - std**2) / std  # Eq. 15 / 16
         g_pi = jnp.broadcast_to(f_spread[:, None], eps.shape)  # Eq. 15 / 16, l_ik = 1
-        mask = dist.component_mask(ask.components, self.num_components)
-        return self._scatter(mask, g_mu, g_std, g_pi)
+        return g_mu, g_std, g_pi
 
     def _baseline_gradient(self, mixture, ask: BaselineAsk, rewards, baseline, m, hp):
         """ĝ from single samples against the baseline (Eq. 12, 17)."""
@@ -336,19 +364,70 @@ class MixturePGPE(Strategy):
         return {"means": mixture.means, "stds": mixture.stds, "weights": mixture.weights}
 
     def _apply(self, state: PGPEState, grads: dict):
-        hp = state.hyperparams
         params = self._trainable(state.mixture)
         loss_grads = jax.tree.map(jnp.negative, grads)
         updates, opt_state = self.optimizer.update(loss_grads, state.opt_state, params)
+        stepped = self._step(params, updates, state.hyperparams)
+        return self._project(stepped), opt_state
+
+    @staticmethod
+    def _step(params: dict, updates: dict, hp: PGPEHyperparams) -> dict:
+        """params + α · updates per group; a step that overflowed is dropped, element by element."""
         lr = {"means": hp.lr_mu, "stds": hp.lr_sigma, "weights": hp.lr_pi}
         stepped = {k: params[k] + lr[k] * updates[k] for k in params}
-        # A step that overflowed is dropped, element by element.
-        stepped = {k: jnp.where(jnp.isfinite(v), v, params[k]) for k, v in stepped.items()}
-        return self._project(stepped), opt_state
+        return {k: jnp.where(jnp.isfinite(v), v, params[k]) for k, v in stepped.items()}
+
+    def _floor(self, p: dict) -> dict:
+        """σ >= min_std and π >= min_weight (π not yet renormalised)."""
+        return {
+            "weights": jnp.maximum(p["weights"], self.min_weight),
+            "means": p["means"],
+            "stds": jnp.maximum(p["stds"], self.min_std),
+        }
 
     def _project(self, p: dict) -> Mixture:
         """Keep π on the simplex (floor, then renormalise) and σ positive."""
-        weights = jnp.maximum(p["weights"], self.min_weight)
-        weights = weights / weights.sum(-2, keepdims=True)
-        stds = jnp.maximum(p["stds"], self.min_std)
-        return Mixture(weights=weights, means=p["means"], stds=stds)
+        p = self._floor(p)
+        return Mixture(
+            weights=p["weights"] / p["weights"].sum(-2, keepdims=True), means=p["means"], stds=p["stds"]
+        )
+
+    def _sparse_tell(self, state: PGPEState, ask: SymmetricAsk, rewards, any_finite) -> PGPEState:
+        """The plain step of a symmetric update that moves one component per parameter.
+
+        With one pair (or K = 1) each parameter has exactly one component to update, so the
+        step, the floors and the finiteness guards run on those ``(1, n)`` entries, which
+        are then written into the ``(K, n)`` state; π is floored and renormalised over
+        every column as in :meth:`_project`. The result equals :meth:`_tell` followed by the
+        whole-state guard (``tests/test_strategies.py`` checks it against the optax path).
+        """
+        hp, mixture = state.hyperparams, state.mixture
+        best, m, baseline = self._reward_statistics(state, rewards)
+        g_mu, g_std, g_pi = self._pair_gradients(ask, rewards, baseline, m, hp)
+        if self.num_components == 1:  # every pair moves the one component: average them
+            old = self._trainable(mixture)
+            grads = {"means": g_mu, "stds": g_std, "weights": g_pi}
+            grads = {k: v.mean(0, keepdims=True) for k, v in grads.items()}
+        else:  # one pair
+            old = self._trainable(ask.chosen)
+            grads = {"means": g_mu, "stds": g_std, "weights": g_pi}
+        new = self._floor(self._step(old, grads, hp))
+        new = keep_unless(any_finite, new, old)
+        if self.num_components == 1:
+            mixture = Mixture(weights=mixture.weights, means=new["means"], stds=new["stds"])
+        else:
+            # a masked select, not a scatter: XLA:CPU runs a vmapped scatter element by element
+            mask = dist.component_mask(ask.components, self.num_components)[0]
+            put = lambda leaf, k: jnp.where(mask, new[k], leaf)
+            # π: floor and renormalise every column (one pass, as _project does)
+            weights = put(mixture.weights, "weights")
+            weights = jnp.where(any_finite, jnp.maximum(weights, self.min_weight), weights)
+            sums = jnp.where(any_finite, weights.sum(-2, keepdims=True), 1.0)
+            mixture = Mixture(
+                weights=weights / sums,
+                means=put(mixture.means, "means"),
+                stds=put(mixture.stds, "stds"),
+            )
+        fresh = self._next_state(state, mixture, state.opt_state, rewards, baseline, best)
+        scalars = ("baseline", "best_reward", "num_updates")
+        return fresh._replace(**{f: jnp.where(any_finite, getattr(fresh, f), getattr(state, f)) for f in scalars})

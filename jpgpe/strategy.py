@@ -24,6 +24,11 @@ from . import normalization, validation
 Array = jax.Array
 
 
+def keep_unless(ok: Array, new, old):
+    """``new`` where ``ok`` is true, else ``old``, leaf by leaf (pytrees of equal structure)."""
+    return jax.tree.map(lambda a, b: jnp.where(ok, a, b), new, old)
+
+
 class Strategy:
     """Base class: shared validation and the non-finite reward policy."""
 
@@ -102,8 +107,15 @@ class Strategy:
           The new state.
         """
         rewards, any_finite = normalization.replace_nonfinite(self._check_rewards(rewards))
-        new_state = self._tell(state, ask_state, rewards)
-        return jax.tree.map(lambda new, old: jnp.where(any_finite, new, old), new_state, state)
+        return self._guarded_tell(state, ask_state, rewards, any_finite)
+
+    def _guarded_tell(self, state, ask_state, rewards, any_finite):
+        """The new state, or ``state`` itself where ``any_finite`` is false.
+
+        The default selects between whole states; a strategy that changes only a few
+        entries per update may override it to guard just those.
+        """
+        return keep_unless(any_finite, self._tell(state, ask_state, rewards), state)
 
     def _tell(self, state, ask_state, rewards):  # pragma: no cover - overridden
         raise NotImplementedError
