@@ -88,6 +88,7 @@ def main(argv=None):
                    help="updates per timing (default 5000 = 10⁴ evaluations per run; --quick 200)")
     p.add_argument("--runs", type=int, default=NUM_RUNS)
     p.add_argument("--dim", type=int, default=NUM_PARAMS)
+    common.add_fitness_option(p)
     args = p.parse_args(argv)
     updates = args.updates or (200 if args.quick else 5000)
     repeats = args.repeats or (3 if args.quick else 7)
@@ -107,7 +108,7 @@ def main(argv=None):
     import jax.numpy as jnp
 
     import jpgpe
-    from jpgpe.tasks.rastrigin import rastrigin
+    rastrigin = common.rastrigin_fn(args.fitness)
 
     n, runs = args.dim, args.runs
     key = jax.random.key(args.seed)
@@ -169,7 +170,7 @@ def main(argv=None):
     path = common.write_json("evosax", {
         "skipped": False,
         "config": {"num_params": n, "num_runs": runs, "population": 2, "updates_per_timing": updates,
-                   "repeats": repeats, "quick": args.quick},
+                   "repeats": repeats, "quick": args.quick, "fitness": args.fitness},
         "rows": rows, "ratios": ratios, "targets_met": targets}, args.out)
     print(f"wrote {path}")
     return 0

@@ -198,6 +198,24 @@ def parser(description: str) -> argparse.ArgumentParser:
     return p
 
 
+FITNESS_CHOICES = ("fast", "reference")
+
+
+def add_fitness_option(p: argparse.ArgumentParser) -> None:
+    """``--fitness``: jpgpe's Rastrigin (polynomial cos, the default) or the textbook one."""
+    p.add_argument("--fitness", choices=FITNESS_CHOICES, default="fast",
+                   help="Rastrigin used by every variant: jpgpe's (cos by range reduction and a "
+                        "polynomial, the default) or 'reference' (jnp.cos, as other libraries "
+                        "write it; slow on CPUs)")
+
+
+def rastrigin_fn(name: str):
+    """The Rastrigin implementation named by ``--fitness``."""
+    from jpgpe.tasks import rastrigin as ras
+
+    return {"fast": ras.rastrigin, "reference": ras.rastrigin_reference}[name]
+
+
 def output_path(name: str, out: Path | None) -> Path:
     default = f"{name}-{backend()}.json"
     if out is None:

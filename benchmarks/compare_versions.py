@@ -66,6 +66,7 @@ def main(argv=None):
     p.add_argument("--no-evosax", action="store_true")
     p.add_argument("--rates", choices=sorted(RATES), default="fig2",
                    help="learning rates: Fig. 2's (default) or the standard 0.2/0.2/0.1 of bench_evosax.py")
+    common.add_fitness_option(p)
     args = p.parse_args(argv)
     updates = args.updates or (200 if args.quick else 5000)
     repeats = args.repeats or (3 if args.quick else 7)
@@ -73,7 +74,7 @@ def main(argv=None):
     import jax
 
     import jpgpe
-    from jpgpe.tasks.rastrigin import rastrigin
+    rastrigin = common.rastrigin_fn(args.fitness)
 
     base, sha = import_commit(args.base)
     print(f"# new: {Path(jpgpe.__file__).parent}  base: commit {sha}; {args.dim}-D Rastrigin, "
@@ -122,7 +123,7 @@ def main(argv=None):
         print(f"  {k:34s} {r['median']:.3f}  [{r['q1']:.3f}, {r['q3']:.3f}]")
     path = common.write_json("compare_versions", {
         "config": {"base_commit": sha, "num_params": args.dim, "num_runs": args.runs,
-                   "updates_per_timing": updates, "repeats": repeats, "quick": args.quick,
+                   "updates_per_timing": updates, "repeats": repeats, "quick": args.quick, "fitness": args.fitness,
                    "rates": dict(zip(("lr_mu", "lr_sigma", "lr_pi"), RATES[args.rates]))},
         "rows": rows, "ratios": ratios}, args.out)
     print(f"wrote {path}")

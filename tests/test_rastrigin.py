@@ -34,6 +34,32 @@ def test_matches_reference_on_random_points():
     np.testing.assert_allclose(got, want, rtol=1e-5, atol=1e-3)
 
 
+@pytest.mark.parametrize("dtype,tol", [(jnp.float32, 3e-7), (jnp.float64, 1e-14)])
+def test_cos_2pi_against_float64_libm(dtype, tol):
+    """The polynomial cos(2πx) vs numpy's cos in float64, over the box and beyond, incl. the
+    half-integers where the period reduction switches; also its derivative via jax.grad."""
+    with jax.enable_x64(dtype == jnp.float64):
+        x = np.concatenate([np.linspace(-6.0, 6.0, 200_001), np.arange(-12, 13) / 2.0,
+                            np.arange(-12, 13) / 2.0 + 1e-7, np.array([0.25, -0.75, 1e-30])])
+        x = np.asarray(x, dtype)  # the points as the dtype holds them
+        got = np.asarray(ras.cos_2pi(jnp.asarray(x)), np.float64)
+        np.testing.assert_allclose(got, np.cos(2 * np.pi * x.astype(np.float64)), rtol=0, atol=tol)
+        grad = jax.vmap(jax.grad(ras.cos_2pi))(jnp.asarray(x[::1000]))
+        want = -2 * np.pi * np.sin(2 * np.pi * x[::1000].astype(np.float64))
+        np.testing.assert_allclose(np.asarray(grad, np.float64), want, rtol=0, atol=2e3 * tol)
+    # more accurate than the textbook float32 form, whose argument 2πx is rounded first
+    x32 = np.linspace(-5.12, 5.12, 100_001, dtype=np.float32)
+    exact = np.cos(2 * np.pi * x32.astype(np.float64))
+    err_fast = np.abs(np.asarray(ras.cos_2pi(jnp.asarray(x32)), np.float64) - exact).max()
+    err_text = np.abs(np.asarray(jnp.cos(2 * jnp.pi * jnp.asarray(x32)), np.float64) - exact).max()
+    assert err_fast < err_text
+
+
+def test_fast_and_reference_rastrigin_agree():
+    x = jax.random.uniform(jax.random.key(0), (64, 200), minval=-6.0, maxval=6.0)
+    np.testing.assert_allclose(ras.rastrigin(x), ras.rastrigin_reference(x), rtol=2e-6)
+
+
 def test_clipping_to_box():
     inside = jnp.array([[5.12, -5.12, 3.0]])
     outside = jnp.array([[7.0, -100.0, 3.0]])

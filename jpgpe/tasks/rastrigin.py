@@ -13,6 +13,8 @@ jpgpe maximises reward; to minimise Rastrigin call ``jpgpe.optimize(..., maximiz
 
 from __future__ import annotations
 
+import math
+
 import jax.numpy as jnp
 
 BOUND = 5.12
@@ -32,6 +34,34 @@ REACH_FRACTION = 0.999
 is at least this: within 0.1 % of the value range [0, n * MAX_1D] from the best value."""
 
 
+# Taylor coefficients of cos(u) = 1 + c1 u² + c2 u⁴ + ..., |u| <= π/2: truncation error
+# below 1e-10 with seven terms (float32 rounds at 6e-8) and below 1e-17 with ten (float64).
+_COS_TERMS = tuple((-1.0) ** k / math.factorial(2 * k) for k in range(1, 11))
+
+
+def cos_2pi(x: jnp.ndarray) -> jnp.ndarray:
+    """cos(2πx), elementwise, by exact range reduction and a polynomial.
+
+    With t = x − round(x) in [−1/2, 1/2] and r = min(|t|, 1/2 − |t|) in [0, 1/4] (both
+    exact in floating point), cos(2πx) = ±cos(2πr), + where |t| <= 1/4, and cos of
+    |2πr| <= π/2 is a short even polynomial. The result is exactly ±1 at the integers and
+    half-integers (so Rastrigin is exactly 0 at its minimum) and within a few units in the
+    last place elsewhere: more accurate than ``jnp.cos(2 * jnp.pi * x)`` in float32, whose
+    argument loses |2πx|·2⁻²⁴ before the cosine sees it. It also vectorises on CPUs,
+    where XLA's ``cos`` does not (about 5× faster for a Rastrigin batch on the 2-core CI
+    machine, see docs/PERFORMANCE.md). ``jax.grad`` gives −2π sin(2πx).
+    """
+    x = jnp.asarray(x)
+    terms = _COS_TERMS if x.dtype == jnp.float64 else _COS_TERMS[:7]
+    a = jnp.abs(x - jnp.round(x))
+    u = (2.0 * math.pi) * jnp.minimum(a, 0.5 - a)
+    u2 = u * u
+    poly = jnp.zeros_like(u)
+    for c in reversed(terms):  # Horner, innermost (highest) term first
+        poly = u2 * (c + poly)
+    return jnp.where(a <= 0.25, 1.0, -1.0) * (1.0 + poly)
+
+
 def rastrigin(x: jnp.ndarray) -> jnp.ndarray:
     """Rastrigin value of each row: ``(..., n) -> (...)``, coordinates clipped to the box.
 
@@ -40,9 +70,18 @@ def rastrigin(x: jnp.ndarray) -> jnp.ndarray:
     Returns:
       The values, one per point, in x's floating dtype.
     """
+    return _rastrigin(x, cos_2pi)
+
+
+def rastrigin_reference(x: jnp.ndarray) -> jnp.ndarray:
+    """:func:`rastrigin` written with ``jnp.cos(2πx)``: the textbook form, kept to test the
+    fast one against and for benchmarks that compare with other libraries' Rastrigin."""
+    return _rastrigin(x, lambda x: jnp.cos(2.0 * jnp.pi * x))
+
+
+def _rastrigin(x, cos_of_2pi):
     x = jnp.clip(jnp.asarray(x), -BOUND, BOUND)
-    n = x.shape[-1]
-    return 10.0 * n + jnp.sum(x * x - 10.0 * jnp.cos(2.0 * jnp.pi * x), axis=-1)
+    return 10.0 * x.shape[-1] + jnp.sum(x * x - 10.0 * cos_of_2pi(x), axis=-1)
 
 
 def rastrigin_max(n: int) -> float:
