@@ -7,8 +7,10 @@
 Without ``--out``, default-size runs write into ``benchmarks/results/`` (the committed
 ``<name>-<backend>.json`` files) and ``--quick`` runs into a fresh temporary folder, so a
 quick run never overwrites the full-size results. ``bench_pendulum.py`` runs too when it
-is present (its own output is a folder: ``<out>/pendulum``). Exits non-zero if a benchmark
-failed; prints a summary of each one's exit status and wall time.
+is present (its own output is a folder: ``<out>/pendulum``). ``bench_end_to_end.py`` (the
+whole paper reproduction: minutes with --quick, hours at paper size on a CPU) runs only
+when asked for, by ``--end-to-end`` or by naming it in ``--only``. Exits non-zero if a
+benchmark failed; prints a summary of each one's exit status and wall time.
 """
 from __future__ import annotations
 
@@ -29,7 +31,10 @@ BENCHMARKS = [
     ("profile_step", "profile_step.py", True),
     ("compare_versions", "compare_versions.py", True),
     ("pendulum", "bench_pendulum.py", False),
+    ("end_to_end", "bench_end_to_end.py", True),
 ]
+#: run only when asked for (--end-to-end, or named in --only): they take much longer
+OPT_IN = {"end_to_end"}
 
 
 def main(argv=None) -> int:
@@ -40,6 +45,8 @@ def main(argv=None) -> int:
     p.add_argument("--only", default=None, help="comma list of names: " +
                    ",".join(b[0] for b in BENCHMARKS))
     p.add_argument("--timeout", type=float, default=1800, help="seconds per benchmark")
+    p.add_argument("--end-to-end", action="store_true",
+                   help="also run " + ", ".join(sorted(OPT_IN)) + " (off by default: slow)")
     args = p.parse_args(argv)
     out = args.out
     if out is None:
@@ -48,6 +55,8 @@ def main(argv=None) -> int:
     summary = []
     for name, script, json_out in BENCHMARKS:
         if only and name not in only:
+            continue
+        if name in OPT_IN and not (args.end_to_end or only):  # unless asked for
             continue
         path = HERE / script
         if not path.exists():
