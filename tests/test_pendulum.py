@@ -73,7 +73,9 @@ def test_trajectory_rejects_bad_shape():
 
 @pytest.mark.parametrize("kwargs", [dict(simulator="ode"), dict(damping=-0.1), dict(num_steps=0),
                                     dict(torque_ratio=0.0), dict(dt=float("nan")),
-                                    dict(dtype=jnp.int32), dict(angle_origin="left")])
+                                    dict(dtype=jnp.int32), dict(angle_origin="left"),
+                                    dict(scan_unroll=0), dict(scan_unroll=2.0),
+                                    dict(scan_unroll=True), dict(jacobian="banded")])
 def test_constructor_validation(kwargs):
     with pytest.raises(ValueError):
         Pendulum(**kwargs)
@@ -320,6 +322,40 @@ def test_balancing_controller_beats_spinning(simulator):
         rew = np.asarray(task.trajectory(wb[0])["reward"])
         runs = np.diff(np.flatnonzero(np.diff(np.r_[0, rew, 0])))[::2]
         assert runs.max() >= 200  # 2 s upright without a break
+
+
+# --------------------------------------------------------------------------- speed options
+
+
+@pytest.mark.parametrize("simulator", ["analytic", "mjx"])
+def test_scan_unroll_gives_identical_results(simulator):
+    """scan_unroll is a speed knob only: same returns and trajectory, bit for bit."""
+    w = np.vstack([_random_controllers(5, seed=12), [SPINNING_W]])
+    steps = 203 if simulator == "analytic" else 61  # not a multiple of the unroll
+    base = Pendulum(simulator=simulator, num_steps=steps)
+    fast = Pendulum(simulator=simulator, num_steps=steps, scan_unroll=8)
+    assert fast.scan_unroll == 8
+    np.testing.assert_array_equal(np.asarray(fast.rollout(w)), np.asarray(base.rollout(w)))
+    ta, tb = base.trajectory(w[-1]), fast.trajectory(w[-1])
+    np.testing.assert_array_equal(np.asarray(ta["qpos"]), np.asarray(tb["qpos"]))
+
+
+def test_mjx_sparse_and_dense_mass_matrix_agree():
+    """jacobian="sparse" (elementwise 1x1 factorisation) = "dense" (batched Cholesky)."""
+    import mujoco
+
+    assert Pendulum().jacobian == "auto"  # MuJoCo's default: unchanged results by default
+    assert Pendulum().mj_model().opt.jacobian == mujoco.mjtJacobian.mjJAC_AUTO
+    assert Pendulum(jacobian="sparse").mj_model().opt.jacobian == mujoco.mjtJacobian.mjJAC_SPARSE
+    assert Pendulum(jacobian="dense").mj_model().opt.jacobian == mujoco.mjtJacobian.mjJAC_DENSE
+    with _x64():
+        kw = dict(simulator="mjx", dtype=jnp.float64, num_steps=300)
+        w = jnp.asarray(np.vstack([_random_controllers(4, seed=13), [SPINNING_W]]), jnp.float64)
+        ts = jax.vmap(Pendulum(jacobian="sparse", **kw)._trajectory_jit)(w)
+        td = jax.vmap(Pendulum(jacobian="dense", **kw)._trajectory_jit)(w)
+        np.testing.assert_allclose(np.asarray(ts["qpos"]), np.asarray(td["qpos"]),
+                                   atol=1e-10, rtol=0)
+        np.testing.assert_array_equal(np.asarray(ts["reward"]), np.asarray(td["reward"]))
 
 
 def test_numpy_scalar_settings_build_a_valid_model():

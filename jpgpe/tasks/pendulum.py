@@ -31,7 +31,18 @@ much that PGPE and SyS-MPGPE both find them (experiments/PENDULUM_NOTES.md).
 
 Simulators: ``"mjx"`` steps ``mujoco.mjx.step`` on the MJCF of :func:`make_mjcf`;
 ``"analytic"`` is the formula above in plain JAX (25-90x faster on a 2-core CPU). Both are
-``vmap`` over controllers of ``lax.scan`` over steps, jit-compiled once per batch shape.
+``vmap`` over controllers of ``lax.scan`` over steps (``scan_unroll`` steps per loop
+iteration), jit-compiled once per batch shape.
+
+MJX speed options (docs/PENDULUM_PERFORMANCE.md): float32 by default; contacts and
+constraints are disabled, so ``mjx.forward`` skips collision, constraint assembly and the
+solver. ``jacobian="sparse"`` makes MJX factor and solve the 1x1 mass matrix with
+elementwise ops instead of a batched LAPACK/cuSOLVER Cholesky and two triangular solves per
+step (same physics, equal up to float rounding; about 1.35-1.45x faster MJX rollouts on a
+2-core CPU). The default ``"auto"`` (MuJoCo's default: dense in MJX for this model, except on
+a TPU) keeps results bit-identical to earlier versions; since balancing trajectories are
+chaotic, rounding-level changes do change individual balancing returns. MuJoCo C is
+unaffected by either value.
 
 Torque ratio ``r = u_max / (m g l)``: default 0.25. With full-torque energy pumping from rest
 the pendulum then needs 3 direction reversals before it first enters the reward zone (the
@@ -84,6 +95,7 @@ DEFAULT_NUM_STEPS = 2000  # 20 s at dt = 0.01
 DEFAULT_DT = 0.01
 
 _SIMULATORS = ("mjx", "analytic")
+_JACOBIANS = ("auto", "sparse", "dense")
 
 
 def wrap_angle(x):
@@ -105,13 +117,19 @@ def in_reward_zone(qpos):
     return distance_from_upright(qpos) < REWARD_ZONE
 
 
-def make_mjcf(u_max: float, damping: float, dt: float) -> str:
-    """MJCF of the pendulum: hinge about y at the origin, point mass at (0, 0, -LENGTH)."""
+def make_mjcf(u_max: float, damping: float, dt: float, jacobian: str = "auto") -> str:
+    """MJCF of the pendulum: hinge about y at the origin, point mass at (0, 0, -LENGTH).
+
+    ``jacobian`` ("sparse", "dense" or "auto") is MuJoCo's option of that name; in MJX it
+    picks the mass-matrix factorisation (see the module docstring).
+    """
     u_max, damping, dt = float(u_max), float(damping), float(dt)  # repr of np.float64 is not XML
+    if jacobian not in _JACOBIANS:
+        raise ValueError(f"jacobian must be one of {_JACOBIANS}, got {jacobian!r}")
     return f"""
 <mujoco model="underpowered_pendulum">
   <compiler angle="radian" inertiafromgeom="false"/>
-  <option timestep="{dt!r}" integrator="Euler" gravity="0 0 {-GRAVITY!r}">
+  <option timestep="{dt!r}" integrator="Euler" gravity="0 0 {-GRAVITY!r}" jacobian="{jacobian}">
     <flag contact="disable" constraint="disable"/>
   </option>
   <worldbody>
@@ -153,6 +171,10 @@ class Pendulum:
       angle_scale, velocity_scale: multipliers of the controller's angle and velocity inputs.
       angle_origin: "down" (paper-style default, 0 = hanging) or "up" (0 = upright; the
         wrap then sits at the bottom) for the controller's angle input only.
+      scan_unroll: time steps per iteration of the scan's loop (``lax.scan(unroll=...)``);
+        the same results, a speed knob only (fewer loop iterations, more fusion on a GPU).
+      jacobian: MuJoCo's ``jacobian`` option ("auto", "sparse", "dense"); MJX only, speed
+        only: "sparse" is the faster (see the module docstring).
     """
 
     torque_ratio: float = DEFAULT_TORQUE_RATIO
@@ -164,6 +186,8 @@ class Pendulum:
     angle_scale: float = 1.0
     velocity_scale: float = 1.0
     angle_origin: str = "down"
+    scan_unroll: int = 1
+    jacobian: str = "auto"
 
     num_params = NUM_PARAMS
     init_interval = PENDULUM_INIT_INTERVAL
@@ -181,6 +205,12 @@ class Pendulum:
             raise ValueError(f"damping must be >= 0, got {self.damping!r}")
         if self.angle_origin not in ("down", "up"):
             raise ValueError(f'angle_origin must be "down" or "up", got {self.angle_origin!r}')
+        if not (isinstance(self.scan_unroll, (int, np.integer))
+                and not isinstance(self.scan_unroll, bool) and self.scan_unroll >= 1):
+            raise ValueError(f"scan_unroll must be a positive int, got {self.scan_unroll!r}")
+        object.__setattr__(self, "scan_unroll", int(self.scan_unroll))
+        if self.jacobian not in _JACOBIANS:
+            raise ValueError(f"jacobian must be one of {_JACOBIANS}, got {self.jacobian!r}")
         for name in ("torque_ratio", "damping", "dt", "angle_scale", "velocity_scale"):
             object.__setattr__(self, name, float(getattr(self, name)))
         object.__setattr__(self, "num_steps", int(self.num_steps))
@@ -206,7 +236,7 @@ class Pendulum:
 
     @property
     def mjcf(self) -> str:
-        return make_mjcf(self.u_max, self.damping, self.dt)
+        return make_mjcf(self.u_max, self.damping, self.dt, self.jacobian)
 
     def mj_model(self):
         """A fresh ``mujoco.MjModel`` of this pendulum (for the C simulator or a viewer)."""
@@ -314,7 +344,8 @@ class Pendulum:
             return (state, ret + reward), out
 
         carry0 = (init(w), jnp.zeros((), self.dtype))
-        (_, ret), outs = jax.lax.scan(body, carry0, None, length=int(self.num_steps))
+        (_, ret), outs = jax.lax.scan(body, carry0, None, length=int(self.num_steps),
+                                      unroll=self.scan_unroll)
         return ret, outs
 
     @functools.cached_property
