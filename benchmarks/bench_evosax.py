@@ -35,7 +35,7 @@ NUM_RUNS = 100
 BOX = (-5.12, 5.12)
 
 
-def evosax_scan(n: int, num_updates: int, fitness_fn):
+def evosax_scan(n: int, num_updates: int, fitness_fn, unroll: int = 1):
     """``(states, keys) -> (states, keys)`` for evosax's PGPE (population 2), vmapped."""
     import jax
     import jax.numpy as jnp
@@ -58,12 +58,12 @@ def evosax_scan(n: int, num_updates: int, fitness_fn):
         return (state, key), None
 
     def one_run(state, key):
-        return jax.lax.scan(step, (state, key), None, length=num_updates)[0]
+        return jax.lax.scan(step, (state, key), None, length=num_updates, unroll=unroll)[0]
 
     return jax.vmap(init), jax.vmap(one_run), repr(strategy.optimizer) if hasattr(strategy, "optimizer") else ""
 
 
-def floor_scan(n: int, num_updates: int, fitness_fn):
+def floor_scan(n: int, num_updates: int, fitness_fn, unroll: int = 1):
     """Sampling and evaluating only: the cost floor of one symmetric pair per update."""
     import jax
     import jax.numpy as jnp
@@ -77,7 +77,7 @@ def floor_scan(n: int, num_updates: int, fitness_fn):
         return (mean + 1e-9 * (r[0] - r[1]), key), None
 
     def one_run(mean, key):
-        return jax.lax.scan(step, (mean, key), None, length=num_updates)[0]
+        return jax.lax.scan(step, (mean, key), None, length=num_updates, unroll=unroll)[0]
 
     return jax.vmap(one_run)
 
@@ -88,6 +88,8 @@ def main(argv=None):
                    help="updates per timing (default 5000 = 10⁴ evaluations per run; --quick 200)")
     p.add_argument("--runs", type=int, default=NUM_RUNS)
     p.add_argument("--dim", type=int, default=NUM_PARAMS)
+    p.add_argument("--unroll", type=int, default=1,
+                   help="updates per loop iteration of every variant's lax.scan (default 1)")
     common.add_fitness_option(p)
     args = p.parse_args(argv)
     updates = args.updates or (200 if args.quick else 5000)
@@ -123,11 +125,11 @@ def main(argv=None):
         "jpgpe.SysMPGPE": jpgpe.SysMPGPE(n, BOX, num_components=10, num_pairs=1, lr_pi=0.1, **lr),
     }.items()):
         states, keys = common.init_states(s, jax.random.fold_in(key, i), runs)
-        compiled, c = common.compile_jit(common.bare_scan(s, rastrigin, updates), states, keys)
+        compiled, c = common.compile_jit(common.bare_scan(s, rastrigin, updates, args.unroll), states, keys)
         variants[name] = (compiled, (states, keys))
         info[name] = {"compile_s": c, "strategy": repr(s)}
 
-    evo_init, evo_run, _ = evosax_scan(n, updates, rastrigin)
+    evo_init, evo_run, _ = evosax_scan(n, updates, rastrigin, args.unroll)
     k_init, k_loop = jax.random.split(jax.random.fold_in(key, 7))
     evo_states = jax.jit(evo_init)(jax.random.split(k_init, runs))
     evo_keys = jax.random.split(k_loop, runs)
@@ -138,7 +140,7 @@ def main(argv=None):
 
     means = jax.random.uniform(jax.random.fold_in(key, 9), (runs, n), minval=BOX[0], maxval=BOX[1])
     f_keys = jax.random.split(jax.random.fold_in(key, 10), runs)
-    compiled, c = common.compile_jit(floor_scan(n, updates, rastrigin), means, f_keys)
+    compiled, c = common.compile_jit(floor_scan(n, updates, rastrigin, args.unroll), means, f_keys)
     variants["floor"] = (compiled, (means, f_keys))
     info["floor"] = {"compile_s": c, "strategy": "normal noise + evaluate μ ± ε, no update"}
 
@@ -170,7 +172,8 @@ def main(argv=None):
     path = common.write_json("evosax", {
         "skipped": False,
         "config": {"num_params": n, "num_runs": runs, "population": 2, "updates_per_timing": updates,
-                   "repeats": repeats, "quick": args.quick, "fitness": args.fitness},
+                   "repeats": repeats, "quick": args.quick, "fitness": args.fitness,
+                   "unroll": args.unroll},
         "rows": rows, "ratios": ratios, "targets_met": targets}, args.out)
     print(f"wrote {path}")
     return 0

@@ -293,10 +293,11 @@ def describe_machine(info: dict | None = None) -> str:
 
 
 # -- the workloads shared by several benchmarks ------------------------------------------------
-def bare_scan(strategy, fitness_fn, num_updates: int):
+def bare_scan(strategy, fitness_fn, num_updates: int, unroll: int = 1):
     """``(states, keys) -> (states, keys)``: ``num_updates`` ask/evaluate/tell steps per run.
 
-    The strategies' own verbs in a plain ``lax.scan`` (no logging, no best-so-far
+    The strategies' own verbs in a plain ``lax.scan`` (``unroll`` updates per loop
+    iteration; no logging, no best-so-far
     tracking), vmapped over the leading run axis of ``states`` and ``keys``. Jit it.
     """
     import jax
@@ -309,7 +310,7 @@ def bare_scan(strategy, fitness_fn, num_updates: int):
         return (state, key), None
 
     def one_run(state, key):
-        return jax.lax.scan(step, (state, key), None, length=num_updates)[0]
+        return jax.lax.scan(step, (state, key), None, length=num_updates, unroll=unroll)[0]
 
     return jax.vmap(one_run)
 
