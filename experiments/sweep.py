@@ -384,8 +384,10 @@ def _finished(paths: dict, group: dict) -> bool:
     return True
 
 
-def run_group(group: dict, spec: dict, paths: dict, *, resume: bool, progress: bool) -> float:
-    """One ``jpgpe.optimize`` call for all settings x seeds x runs of a group."""
+def run_group(group: dict, spec: dict, paths: dict, *, resume: bool, progress: bool,
+              shard: str | None = None) -> float:
+    """One ``jpgpe.optimize`` call for all settings x seeds x runs of a group (``shard``:
+    its device layout, from ``--shard``; "pairs" changes results only by rounding)."""
     import jax
     import jpgpe
     from jpgpe.tasks import rastrigin as ras
@@ -405,7 +407,8 @@ def run_group(group: dict, spec: dict, paths: dict, *, resume: bool, progress: b
                              maximize=spec["task"] == "rastrigin-max", hyperparams=hp,
                              num_log_points=spec["log_points"], progress=progress,
                              checkpoint_path=str(paths["ckpt"]),
-                             checkpoint_every=spec["checkpoint_every"], resume=resume)
+                             checkpoint_every=spec["checkpoint_every"], resume=resume,
+                             shard=shard)
     except jpgpe.CheckpointError as err:
         raise SweepError(f"cannot resume group {group['name']} from its checkpoint: {err}") \
             from None
@@ -559,7 +562,8 @@ def _run(args, spec) -> dict:
                 print(f"[sweep] {gi + 1}/{len(groups)} {g['name']}: {len(g['settings'])} "
                       f"settings, {num_runs} vmapped runs"
                       + (" (resuming from checkpoint)" if resuming else ""), flush=True)
-            run_group(g, spec, paths, resume=args.resume, progress=progress)
+            run_group(g, spec, paths, resume=args.resume, progress=progress,
+                      shard=common.shard_layout(args))
         r, c = summarize_group(out, g, spec, meta)
         rows += r
         curves.update(c)

@@ -257,6 +257,24 @@ def test_experiment_scripts_shard_option(tmp_path, monkeypatch, argv, layout):
     assert seen["shard"] == layout
 
 
+def test_sweep_passes_shard_on(tmp_path, monkeypatch):
+    import jpgpe
+    from experiments import sweep
+
+    seen = {}
+
+    def fake_optimize(*a, **kw):
+        seen.update(kw)
+        raise RuntimeError("stop")
+
+    monkeypatch.setattr(jpgpe, "optimize", fake_optimize)
+    with pytest.raises(RuntimeError, match="stop"):
+        sweep.main(["--algorithms", "PGPE", "--dims", "4", "--seeds", "0", "--runs", "2",
+                    "--evaluations", "40", "--shard", "runs", "--no-progress",
+                    "--out", str(tmp_path / "sw")])
+    assert seen["shard"] == "runs"
+
+
 def test_experiment_scripts_refuse_unknown_shard(tmp_path, capsys):
     from experiments import common
 
