@@ -22,6 +22,12 @@ per update; "of copy" = that over the device's measured copy bandwidth (``y = x 
 256 MiB float32 array, read + write bytes / time). A low fraction means the step is bound
 by something else: arithmetic (RNG, cos), launches or per-op overheads.
 
+Random-number ceiling. On a CPU the step is bound by generating random numbers (threefry
+and erfinv cost far more per element than moving it), so each configuration also times the
+draws of one update alone (same shapes, same calls, in a scan of the same length):
+"of draw rate" = time of the draws / time of the whole update, i.e. the fraction of the
+device's random-number rate the strategy achieves.
+
     python benchmarks/bench_large_batch.py [--quick] [--pairs 10,100] [--dims 20,200] [--out PATH]
 """
 from __future__ import annotations
@@ -50,6 +56,31 @@ def copy_bandwidth(repeats: int, elements: int = 1 << 26) -> dict:
     moved = 2 * 4 * elements * inner
     return {"elements": elements, "bytes_per_call": moved, **st,
             "GB_per_s": moved / st["median_s"] / 1e9}
+
+
+def draws_scan(name: str, P: int, n: int, updates: int):
+    """The random numbers one update of ``name`` draws, alone, ``updates`` times in a scan:
+    PGPE one normal per pair and parameter, SyS-MPGPE a uniform (component) and a normal
+    (``distributions._uniforms_and_normals``, the call its ``ask`` makes)."""
+    import jax
+    import jax.numpy as jnp
+
+    from jpgpe import distributions as dist
+
+    def draw(k):
+        if name == "PGPE":
+            return jax.random.normal(k, (P, n))
+        u, z = dist._uniforms_and_normals(k, (P, n), jnp.float32)
+        return u + z
+
+    def run(key):
+        def body(c, _):
+            acc, key = c
+            key, k = jax.random.split(key)
+            return (acc + draw(k)[0, 0], key), None
+        return jax.lax.scan(body, (jnp.zeros(()), key), None, length=updates)[0][0]
+
+    return run
 
 
 def main(argv=None):
@@ -100,12 +131,17 @@ def main(argv=None):
                     continue
                 calls[name] = (lambda f=f, a=(states, keys): f(*a))
                 info[name] = c
+                g, _ = common.compile_jit(draws_scan(name, P, n, updates), keys[0])
+                calls[f"{name} draws"] = (lambda g=g, k=keys[0]: g(k))
             try:
                 timed = common.interleaved(calls, repeats)
             except Exception as e:  # noqa: BLE001
                 print(f"  n={n} P={P}: failed ({type(e).__name__}: {str(e)[:200]})")
                 continue
             for name, st in timed.items():
+                if name.endswith(" draws"):
+                    continue
+                draws = timed.get(f"{name} draws")
                 per_update = st["median_s"] / updates
                 model_bytes = BYTES_PER_PN[name] * P * n
                 gbs = model_bytes / per_update / 1e9
@@ -114,11 +150,15 @@ def main(argv=None):
                              "us_per_update": 1e6 * per_update,
                              "evals_per_s": 2 * P / per_update,
                              "model_bytes_per_update": model_bytes,
-                             "achieved_GB_per_s": gbs, "fraction_of_copy_bw": gbs / bw["GB_per_s"]})
+                             "achieved_GB_per_s": gbs, "fraction_of_copy_bw": gbs / bw["GB_per_s"],
+                             "draws_us_per_update": draws and 1e6 * draws["median_s"] / updates,
+                             "fraction_of_draw_rate": draws and draws["median_s"] / st["median_s"]})
+            done = [r for r in rows if r["dim"] == n and r["pairs"] == P]
             print(f"  n={n:5d} P={P:6d}: " + ", ".join(
-                f"{r['strategy']} {r['evals_per_s']:.3g} evals/s" for r in rows[-len(timed):]), flush=True)
+                f"{r['strategy']} {r['evals_per_s']:.3g} evals/s" for r in done), flush=True)
     common.print_table(rows, ["strategy", "dim", "pairs", "updates", "compile_s", "us_per_update",
-                              "iqr_s", "evals_per_s", "achieved_GB_per_s", "fraction_of_copy_bw"])
+                              "evals_per_s", "achieved_GB_per_s", "fraction_of_copy_bw",
+                              "draws_us_per_update", "fraction_of_draw_rate"])
     path = common.write_json("large_batch", {
         "config": {"pairs": pairs, "dims": dims, "work_elements_per_timing": work,
                    "repeats": repeats, "quick": args.quick, "num_runs": 1,
