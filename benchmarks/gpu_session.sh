@@ -2,12 +2,13 @@
 # The GPU measurements of issue 5, batched so that one lent machine runs them in few calls.
 #
 #   bash benchmarks/gpu_session.sh strategies   # evosax side by side, paper protocol, large batch,
-#                                               # profile, before/after of this session's changes
+#                                               # profile, microbench, the working tree against
+#                                               # every .gpu/jpgpe-<tag>.tar (git archive <sha> jpgpe)
 #   bash benchmarks/gpu_session.sh pendulum     # MJX and analytic rollouts, byte model, unroll sweep
 #
-# JSON goes to benchmarks/results/*-gpu.json (and, with every log, to $OUT when set: the
-# lent machine's return folder). Each benchmark has a time limit (T seconds, default 240),
-# so one that hangs cannot eat the others' time. Wheels for packages the machine lacks
+# JSON goes to benchmarks/results/*-gpu.json; those and every log are packed into
+# $OUT/results.tgz ($OUT: the lent machine's return folder). Each benchmark has a time limit (T seconds, default 240),
+# so one that hangs cannot eat the others' time; SKIP="name1 name2" leaves benchmarks out. Wheels for packages the machine lacks
 # (mujoco, mujoco-mjx, evosax, ...) are installed from .whl/ when that folder exists.
 set -u
 out=${OUT:-/tmp/jpgpe-gpu}
@@ -21,6 +22,7 @@ nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader | 
 
 bench() {  # bench NAME SCRIPT ARGS...: run one benchmark with a limit, log to $out/NAME.log
   local name=$1; shift
+  case " ${SKIP:-} " in *" $name "*) echo "== $name: skipped (SKIP)"; return ;; esac
   echo "== $name: python $*"
   local t0=$SECONDS
   timeout "${T:-240}" python "$@" > "$out/$name.log" 2>&1
@@ -33,8 +35,12 @@ case "${1:-}" in
     bench evosax_unroll8 benchmarks/bench_evosax.py --unroll 8 --out benchmarks/results/evosax_unroll8-gpu.json
     bench evosax_reference_fitness benchmarks/bench_evosax.py --fitness reference \
       --out benchmarks/results/evosax_reference_fitness-gpu.json
-    base=$(ls .gpu/jpgpe-*.tar 2>/dev/null | head -n 1)
-    [ -n "$base" ] && bench compare_versions benchmarks/compare_versions.py --base "$base" --rates standard
+    for base in .gpu/jpgpe-*.tar; do  # the working tree against each archived version
+      [ -e "$base" ] || continue
+      tag=$(basename "$base" .tar); tag=${tag#jpgpe-}
+      bench "compare_versions_$tag" benchmarks/compare_versions.py --base "$base" --rates standard \
+        --out "benchmarks/results/compare_versions_$tag-gpu.json"
+    done
     bench paper_protocol benchmarks/bench_paper_protocol.py
     bench large_batch benchmarks/bench_large_batch.py
     bench profile_step benchmarks/profile_step.py
@@ -52,5 +58,6 @@ case "${1:-}" in
     ;;
   *) echo "usage: bash benchmarks/gpu_session.sh strategies|pendulum" >&2; exit 2 ;;
 esac
-cp benchmarks/results/*-gpu.json "$out/" 2>/dev/null
+# one archive: the lent machine returns only a few files per call
+tar -czf "$out/results.tgz" benchmarks/results/*-gpu.json -C "$out" $(cd "$out" && ls *.log gpu.txt 2>/dev/null)
 echo "done"

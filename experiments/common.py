@@ -132,6 +132,9 @@ def make_parser(experiment: str, description: str | None = None, *, runs: int,
                         "'runs' (whole runs per device; --runs divisible by the device count), "
                         "'pairs' (every update's samples split over the devices, for few runs "
                         "with many pairs) or 'none' (default)")
+    p.add_argument("--unroll", type=positive_int, default=1,
+                   help="updates per iteration of the compiled loop (jpgpe.optimize's unroll; "
+                        "8 is faster on a GPU, same results)")
     p.set_defaults(_defaults=dict(runs=runs, evaluations=evaluations, log_points=log_points))
     return p
 
@@ -424,7 +427,7 @@ def run_and_save(args: argparse.Namespace, name: str, strategy: Any, fitness_fn:
     res = jpgpe.optimize(strategy, fitness_fn, key, num_evaluations=evaluations,
                          num_runs=runs, maximize=maximize, hyperparams=hyperparams,
                          num_log_points=args.log_points, progress=progress_enabled(args),
-                         shard=shard_layout(args))
+                         shard=shard_layout(args), unroll=getattr(args, "unroll", 1))
     jax.block_until_ready(res.best_reward)
     wall = time.perf_counter() - t0
     total = float(np.asarray(res.evaluations)[-1]) * runs

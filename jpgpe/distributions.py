@@ -161,9 +161,22 @@ def component_mask(components: Array, num_components: int) -> Array:
 
 
 def take_components(values: Array, components: Array) -> Array:
-    """Select ``values[components[s, i], i]``: ``(K, n), (S, n) -> (S, n)`` (a gather)."""
+    """Select ``values[components[s, i], i]``: ``(K, n), (S, n) -> (S, n)``.
+
+    A gather on CPUs; a one-hot masked sum elsewhere (chosen when XLA lowers the program):
+    on an H100 the one-hot form made a paper-protocol SyS-MPGPE step faster, on the 2-core
+    CPU the gather (``benchmarks/microbench.py write``).
+    """
     values = jnp.broadcast_to(values, (values.shape[-2], components.shape[-1]))
-    return jnp.take_along_axis(values, components, axis=-2)
+
+    def gather(values, components):
+        return jnp.take_along_axis(values, components, axis=-2)
+
+    def one_hot(values, components):
+        mask = component_mask(components, values.shape[-2])
+        return jnp.sum(jnp.where(mask, values, 0), axis=-2)
+
+    return jax.lax.platform_dependent(values, components, cpu=gather, default=one_hot)
 
 
 def sample(key: Array, mixture: Mixture, num_samples: int) -> tuple[Array, Array]:

@@ -231,6 +231,21 @@ def test_bad_optimize_input():
         jpgpe.optimize(s, sphere_max, key, num_evaluations=100, hyperparams={"lr_mu": 0.1})
     with pytest.raises(ValueError, match="resume"):
         jpgpe.optimize(s, sphere_max, key, num_evaluations=100, resume=True)
+    with pytest.raises(ValueError, match="unroll"):
+        jpgpe.optimize(s, sphere_max, key, num_evaluations=100, unroll=0)
+
+
+@pytest.mark.parametrize("make", [lambda: jpgpe.PGPE(5, (-2.0, 2.0)),
+                                  lambda: jpgpe.SysMPGPE(5, (-2.0, 2.0), num_components=3)])
+def test_unrolled_loop_gives_the_same_result(make):
+    s, key = make(), jax.random.key(3)
+    kw = dict(num_evaluations=2 * 45, num_runs=3, num_log_points=3, progress=False)
+    a = jpgpe.optimize(s, sphere_max, key, **kw)
+    b = jpgpe.optimize(s, sphere_max, key, unroll=4, **kw)  # 15 updates per chunk: 4 ∤ 15
+    np.testing.assert_array_equal(a.num_nonfinite, b.num_nonfinite)
+    for x, y in zip(jax.tree.leaves(a.final_state), jax.tree.leaves(b.final_state)):
+        np.testing.assert_allclose(np.asarray(y), np.asarray(x), rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose(b.best_so_far, a.best_so_far, rtol=1e-5, atol=1e-6)
 
 
 def test_wrong_lengths_in_the_verbs():
