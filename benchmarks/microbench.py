@@ -149,23 +149,36 @@ def write_variants(updates):
     return out
 
 
+def _onehot_sum(c, g):  # what the dense tell does today: one (P, K, n) masked reduction
+    import jax.numpy as jnp
+    mask = c[:, None, :] == jnp.arange(K)[:, None]
+    return jnp.sum(jnp.where(mask, g[:, None, :], 0.0), axis=0)
+
+
+def _sibling_sums(c, g):  # K reductions of the same inputs (XLA may fuse them into one pass)
+    import jax.numpy as jnp
+    return jnp.stack([jnp.sum(jnp.where(c == k, g, 0.0), axis=0) for k in range(K)])
+
+
+def _scatter_add(c, g):
+    import jax.numpy as jnp
+    return jnp.zeros((K, g.shape[1]), g.dtype).at[c, jnp.arange(g.shape[1])].add(g)
+
+
+def _einsum(c, g):
+    import jax
+    import jax.numpy as jnp
+    return jnp.einsum("pki,pi->ki", jax.nn.one_hot(c, K, axis=1, dtype=g.dtype), g)
+
+
+#: per-component sums of per-pair contributions: (P, n) ints in [0, K), (P, n) -> (K, n)
+ACCUMULATE = {"one-hot sum": _onehot_sum, "sibling sums": _sibling_sums,
+              "scatter-add": _scatter_add, "einsum": _einsum}
+
+
 def accumulate_variants(updates, pairs=10_000, n=2000):
     """Many pairs, K > 1 (one run): sum per-pair (P, n) contributions into (K, n) per component."""
     import jax
-    import jax.numpy as jnp
-
-    def onehot_sum(c, g):  # what the dense tell does today: one (P, K, n) masked reduction
-        mask = c[:, None, :] == jnp.arange(K)[:, None]
-        return jnp.sum(jnp.where(mask, g[:, None, :], 0.0), axis=0)
-
-    def sibling_sums(c, g):  # K reductions of the same inputs (XLA may fuse them into one pass)
-        return jnp.stack([jnp.sum(jnp.where(c == k, g, 0.0), axis=0) for k in range(K)])
-
-    def scatter_add(c, g):
-        return jnp.zeros((K, g.shape[1]), g.dtype).at[c, jnp.arange(g.shape[1])].add(g)
-
-    def einsum(c, g):
-        return jnp.einsum("pki,pi->ki", jax.nn.one_hot(c, K, axis=1, dtype=g.dtype), g)
 
     def piece_of(acc):
         def piece(k, carry):
@@ -175,8 +188,7 @@ def accumulate_variants(updates, pairs=10_000, n=2000):
             return sum(acc(c, g[j]) for j in range(3)), carry
         return piece
 
-    variants = {"draw only": lambda c, g: g[:K], "one-hot sum": onehot_sum,
-                "sibling sums": sibling_sums, "scatter-add": scatter_add, "einsum": einsum}
+    variants = {"draw only": lambda c, g: g[:K], **ACCUMULATE}
     return {name: (_scan(piece_of(f), updates), updates) for name, f in variants.items()}
 
 

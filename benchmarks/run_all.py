@@ -23,15 +23,16 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 
-#: (name, script, takes a JSON path (True) or a folder (False) as --out)
+#: (name, script, takes a JSON path (True) or a folder (False) as --out, extra arguments)
 BENCHMARKS = [
-    ("paper_protocol", "bench_paper_protocol.py", True),
-    ("evosax", "bench_evosax.py", True),
-    ("large_batch", "bench_large_batch.py", True),
-    ("profile_step", "profile_step.py", True),
-    ("compare_versions", "compare_versions.py", True),
-    ("pendulum", "bench_pendulum.py", False),
-    ("end_to_end", "bench_end_to_end.py", True),
+    ("paper_protocol", "bench_paper_protocol.py", True, []),
+    ("evosax", "bench_evosax.py", True, []),
+    ("large_batch", "bench_large_batch.py", True, []),
+    ("profile_step", "profile_step.py", True, []),
+    ("microbench", "microbench.py", True, ["all"]),
+    ("compare_versions", "compare_versions.py", True, []),
+    ("pendulum", "bench_pendulum.py", False, []),
+    ("end_to_end", "bench_end_to_end.py", True, []),
 ]
 #: run only when asked for (--end-to-end, or named in --only): they take much longer
 OPT_IN = {"end_to_end"}
@@ -53,7 +54,7 @@ def main(argv=None) -> int:
         out = Path(tempfile.mkdtemp(prefix="jpgpe-bench-")) if args.quick else None
     only = set(args.only.split(",")) if args.only else None
     summary = []
-    for name, script, json_out in BENCHMARKS:
+    for name, script, json_out, extra in BENCHMARKS:
         if only and name not in only:
             continue
         if name in OPT_IN and not (args.end_to_end or only):  # unless asked for
@@ -62,7 +63,7 @@ def main(argv=None) -> int:
         if not path.exists():
             summary.append((name, "absent", 0.0))
             continue
-        cmd = [sys.executable, str(path)] + (["--quick"] if args.quick else [])
+        cmd = [sys.executable, str(path), *extra] + (["--quick"] if args.quick else [])
         if out is not None:
             cmd += ["--out", str(out if json_out else out / name)]
         elif not json_out:
