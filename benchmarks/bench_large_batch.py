@@ -141,7 +141,7 @@ def main(argv=None):
             for name, st in timed.items():
                 if name.endswith(" draws"):
                     continue
-                draws = timed.get(f"{name} draws")
+                draws = timed[f"{name} draws"]
                 per_update = st["median_s"] / updates
                 model_bytes = BYTES_PER_PN[name] * P * n
                 gbs = model_bytes / per_update / 1e9
@@ -151,8 +151,8 @@ def main(argv=None):
                              "evals_per_s": 2 * P / per_update,
                              "model_bytes_per_update": model_bytes,
                              "achieved_GB_per_s": gbs, "fraction_of_copy_bw": gbs / bw["GB_per_s"],
-                             "draws_us_per_update": draws and 1e6 * draws["median_s"] / updates,
-                             "fraction_of_draw_rate": draws and draws["median_s"] / st["median_s"]})
+                             "draws_us_per_update": 1e6 * draws["median_s"] / updates,
+                             "fraction_of_draw_rate": draws["median_s"] / st["median_s"]})
             done = [r for r in rows if r["dim"] == n and r["pairs"] == P]
             print(f"  n={n:5d} P={P:6d}: " + ", ".join(
                 f"{r['strategy']} {r['evals_per_s']:.3g} evals/s" for r in done), flush=True)

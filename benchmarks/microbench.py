@@ -53,7 +53,7 @@ def rng_variants(updates):
     for name, fn in draw.items():
         for batch in (1, 4, 16):  # numbers for `batch` updates drawn in one call
             piece = lambda k, c, fn=fn, b=batch: (fn(k, (b, 2, N)), c)
-            out[f"{name}, {batch} per call"] = (_scan(piece, updates // batch), updates)
+            out[f"{name}, {batch} per call"] = _scan(piece, updates // batch)
     return out
 
 
@@ -83,7 +83,7 @@ def choice_variants(updates):
 
     variants = {"uniform only": lambda w, u: u, "cumsum": cumsum, "running sum": running,
                 "associative scan": assoc}
-    return {name: (_scan(piece_of(f), updates), updates) for name, f in variants.items()}
+    return {name: _scan(piece_of(f), updates) for name, f in variants.items()}
 
 
 def cos_variants(updates):
@@ -98,7 +98,7 @@ def cos_variants(updates):
 
     variants = {"uniform only": lambda x: x[:, 0], "rastrigin (jnp.cos)": ras.rastrigin_reference,
                 "rastrigin (cos_2pi)": ras.rastrigin}
-    return {name: (_scan(piece_of(f), updates), updates) for name, f in variants.items()}
+    return {name: _scan(piece_of(f), updates) for name, f in variants.items()}
 
 
 def write_variants(updates):
@@ -145,7 +145,7 @@ def write_variants(updates):
     out = {}
     for gather in ("take", "one-hot"):
         for write in ("masked select", "scatter"):
-            out[f"gather {gather}, write {write}"] = (_scan(step_of(gather, write), updates), updates)
+            out[f"gather {gather}, write {write}"] = _scan(step_of(gather, write), updates)
     return out
 
 
@@ -189,7 +189,7 @@ def accumulate_variants(updates, pairs=10_000, n=2000):
         return piece
 
     variants = {"draw only": lambda c, g: g[:K], **ACCUMULATE}
-    return {name: (_scan(piece_of(f), updates), updates) for name, f in variants.items()}
+    return {name: _scan(piece_of(f), updates) for name, f in variants.items()}
 
 
 EXPERIMENTS = {"rng": rng_variants, "choice": choice_variants, "cos": cos_variants,
@@ -220,12 +220,12 @@ def main(argv=None):
         if name == "accumulate":  # one run with many pairs, not 100 runs of one pair
             sizes = (dict(pairs=1000, n=200) if args.quick else
                      {} if common.backend() != "cpu" else dict(pairs=10_000, n=200))
-            variants, run_keys = accumulate_variants(max(updates // 200, 2), **sizes), keys[:1]
-            carry, steps = jnp.zeros(1), max(updates // 200, 2)
+            steps = max(updates // 200, 2)
+            variants, run_keys, carry = accumulate_variants(steps, **sizes), keys[:1], jnp.zeros(1)
         else:
             variants, run_keys, carry, steps = EXPERIMENTS[name](updates), keys, carries[name], updates
         calls = {}
-        for label, (fn, per_call) in variants.items():
+        for label, fn in variants.items():
             compiled, _ = common.compile_jit(fn, run_keys, carry)
             calls[label] = (lambda f=compiled, a=(run_keys, carry): f(*a))
         timed = common.interleaved(calls, repeats)

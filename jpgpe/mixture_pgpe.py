@@ -404,13 +404,12 @@ class MixturePGPE(Strategy):
         hp, mixture = state.hyperparams, state.mixture
         best, m, baseline = self._reward_statistics(state, rewards)
         g_mu, g_std, g_pi = self._pair_gradients(ask, rewards, baseline, m, hp)
+        grads = {"means": g_mu, "stds": g_std, "weights": g_pi}
         if self.num_components == 1:  # every pair moves the one component: average them
             old = self._trainable(mixture)
-            grads = {"means": g_mu, "stds": g_std, "weights": g_pi}
             grads = {k: v.mean(0, keepdims=True) for k, v in grads.items()}
         else:  # one pair
             old = self._trainable(ask.chosen)
-            grads = {"means": g_mu, "stds": g_std, "weights": g_pi}
         new = self._floor(self._step(old, grads, hp))
         new = keep_unless(any_finite, new, old)
         if self.num_components == 1:
