@@ -5,6 +5,10 @@
 #                                               # profile, microbench, the working tree against
 #                                               # every .gpu/jpgpe-<tag>.tar (git archive <sha> jpgpe)
 #   bash benchmarks/gpu_session.sh pendulum     # MJX and analytic rollouts, byte model, unroll sweep
+#   bash benchmarks/gpu_session.sh twin_unroll  # the twin's unroll at the batches of Figs. 7-8
+#                                               # (the GPU_TWIN_UNROLL table of jpgpe/tasks/pendulum.py)
+#   FIGS=fig7,fig8 bash benchmarks/gpu_session.sh end_to_end   # full-size reproduction, timed;
+#                                               # again without FIGS (--resume) for the rest
 #
 # JSON goes to benchmarks/results/*-gpu.json; those and every log are packed into
 # $OUT/results.tgz ($OUT: the lent machine's return folder). Each benchmark has a time limit (T seconds, default 240),
@@ -56,7 +60,25 @@ case "${1:-}" in
       --no-progress --out "$out/pend_model_mjx"
     cp "$out/pend_model_mjx/bench.json" benchmarks/results/pendulum_model_mjx-gpu.json
     ;;
-  *) echo "usage: bash benchmarks/gpu_session.sh strategies|pendulum" >&2; exit 2 ;;
+  twin_unroll)  # 20 = Fig. 7's paper protocol (10 runs x 1 pair), 20000 = its big protocol
+    for part in "small 20,2000 1,16,32,64,128,256" "large 20000,262144,1048576 1,4,8,16,32"; do
+      set -- $part
+      bench "pendulum_twin_unroll_$1" benchmarks/bench_pendulum.py --simulators analytic \
+        --analytic-batches "$2" --unroll "$3" --no-copy-bw --no-progress --out "$out/twin_unroll_$1"
+      cp "$out/twin_unroll_$1/bench.json" "benchmarks/results/pendulum_twin_unroll_$1-gpu.json"
+    done
+    ;;
+  end_to_end)  # FIGS=a,b: those figures into a fresh JSON; unset: --resume the rest
+    e2e=benchmarks/results/end_to_end-gpu.json
+    if [ -n "${FIGS:-}" ]; then
+      bench end_to_end benchmarks/bench_end_to_end.py --only "$FIGS" --out "$e2e"
+    else
+      bench end_to_end_resume benchmarks/bench_end_to_end.py --resume --out "$e2e" \
+        ${STOP_AFTER:+--stop-after $STOP_AFTER}
+    fi
+    ;;
+  *) echo "usage: bash benchmarks/gpu_session.sh strategies|pendulum|twin_unroll|end_to_end" >&2
+     exit 2 ;;
 esac
 # one archive: the lent machine returns only a few files per call
 tar -czf "$out/results.tgz" benchmarks/results/*-gpu.json -C "$out" $(cd "$out" && ls *.log gpu.txt 2>/dev/null)

@@ -75,7 +75,8 @@ def test_trajectory_rejects_bad_shape():
                                     dict(torque_ratio=0.0), dict(dt=float("nan")),
                                     dict(dtype=jnp.int32), dict(angle_origin="left"),
                                     dict(scan_unroll=0), dict(scan_unroll=2.0),
-                                    dict(scan_unroll=True), dict(jacobian="banded")])
+                                    dict(scan_unroll=True), dict(scan_unroll="fast"),
+                                    dict(jacobian="banded")])
 def test_constructor_validation(kwargs):
     with pytest.raises(ValueError):
         Pendulum(**kwargs)
@@ -332,12 +333,41 @@ def test_scan_unroll_gives_identical_results(simulator):
     """scan_unroll is a speed knob only: same returns and trajectory, bit for bit."""
     w = np.vstack([_random_controllers(5, seed=12), [SPINNING_W]])
     steps = 203 if simulator == "analytic" else 61  # not a multiple of the unroll
-    base = Pendulum(simulator=simulator, num_steps=steps)
-    fast = Pendulum(simulator=simulator, num_steps=steps, scan_unroll=8)
-    assert fast.scan_unroll == 8
-    np.testing.assert_array_equal(np.asarray(fast.rollout(w)), np.asarray(base.rollout(w)))
-    ta, tb = base.trajectory(w[-1]), fast.trajectory(w[-1])
-    np.testing.assert_array_equal(np.asarray(ta["qpos"]), np.asarray(tb["qpos"]))
+    base = Pendulum(simulator=simulator, num_steps=steps, scan_unroll=1)
+    for unroll in (8, "auto"):
+        fast = Pendulum(simulator=simulator, num_steps=steps, scan_unroll=unroll)
+        assert fast.scan_unroll == unroll
+        np.testing.assert_array_equal(np.asarray(fast.rollout(w)), np.asarray(base.rollout(w)))
+        ta, tb = base.trajectory(w[-1]), fast.trajectory(w[-1])
+        np.testing.assert_array_equal(np.asarray(ta["qpos"]), np.asarray(tb["qpos"]))
+
+
+def test_auto_scan_unroll_policy():
+    """"auto": 1 on CPUs and for MJX; the twin on a GPU by the batch table, never rising."""
+    from jpgpe.tasks.pendulum import GPU_TWIN_UNROLL, auto_scan_unroll
+
+    assert Pendulum().scan_unroll == "auto"
+    batches = [1, 20, 2000, 20000, 2**18, 2**18 + 1, 2**20, 2**24]
+    for b in batches:
+        assert auto_scan_unroll("analytic", b, "cpu") == 1
+        assert auto_scan_unroll("mjx", b, "cpu") == auto_scan_unroll("mjx", b, "gpu") == 1
+    gpu = [auto_scan_unroll("analytic", b, "gpu") for b in batches]
+    assert all(k >= 1 for k in gpu) and gpu == sorted(gpu, reverse=True)
+    assert GPU_TWIN_UNROLL[-1][0] is None
+    for limit, unroll in GPU_TWIN_UNROLL[:-1]:  # each row's own edge
+        assert auto_scan_unroll("analytic", limit, "gpu") == unroll
+
+
+def test_auto_scan_unroll_compiles_one_branch_per_platform():
+    """The twin's "auto" rollout holds a per-platform choice; MJX's and explicit ones don't."""
+    w = np.zeros((4, 3), np.float32)
+
+    def chooses(task):
+        return "stablehlo.case" in task._rollout_jit.lower(w).as_text()
+
+    assert chooses(Pendulum(simulator="analytic", num_steps=7))
+    assert not chooses(Pendulum(simulator="analytic", num_steps=7, scan_unroll=1))
+    assert not chooses(Pendulum(simulator="mjx", num_steps=7))
 
 
 def test_mjx_sparse_and_dense_mass_matrix_agree():

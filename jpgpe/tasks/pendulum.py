@@ -173,6 +173,8 @@ class Pendulum:
         wrap then sits at the bottom) for the controller's angle input only.
       scan_unroll: time steps per iteration of the scan's loop (``lax.scan(unroll=...)``);
         the same results, a speed knob only (fewer loop iterations, more fusion on a GPU).
+        ``"auto"`` (default) picks per platform and batch at trace time, see
+        :func:`auto_scan_unroll`.
       jacobian: MuJoCo's ``jacobian`` option ("auto", "sparse", "dense"); MJX only, speed
         only: "sparse" is the faster (see the module docstring).
     """
@@ -186,7 +188,7 @@ class Pendulum:
     angle_scale: float = 1.0
     velocity_scale: float = 1.0
     angle_origin: str = "down"
-    scan_unroll: int = 1
+    scan_unroll: int | str = "auto"
     jacobian: str = "auto"
 
     num_params = NUM_PARAMS
@@ -205,10 +207,12 @@ class Pendulum:
             raise ValueError(f"damping must be >= 0, got {self.damping!r}")
         if self.angle_origin not in ("down", "up"):
             raise ValueError(f'angle_origin must be "down" or "up", got {self.angle_origin!r}')
-        if not (isinstance(self.scan_unroll, (int, np.integer))
-                and not isinstance(self.scan_unroll, bool) and self.scan_unroll >= 1):
-            raise ValueError(f"scan_unroll must be a positive int, got {self.scan_unroll!r}")
-        object.__setattr__(self, "scan_unroll", int(self.scan_unroll))
+        if self.scan_unroll != "auto":
+            if not (isinstance(self.scan_unroll, (int, np.integer))
+                    and not isinstance(self.scan_unroll, bool) and self.scan_unroll >= 1):
+                raise ValueError(
+                    f'scan_unroll must be a positive int or "auto", got {self.scan_unroll!r}')
+            object.__setattr__(self, "scan_unroll", int(self.scan_unroll))
         if self.jacobian not in _JACOBIANS:
             raise ValueError(f"jacobian must be one of {_JACOBIANS}, got {self.jacobian!r}")
         for name in ("torque_ratio", "damping", "dt", "angle_scale", "velocity_scale"):
@@ -332,7 +336,7 @@ class Pendulum:
 
         return init, step
 
-    def _episode(self, w, record: bool):
+    def _episode(self, w, record: bool, unroll: int):
         init, step = self._make_step()
         zone = jnp.asarray(REWARD_ZONE, self.dtype)
 
@@ -345,17 +349,30 @@ class Pendulum:
 
         carry0 = (init(w), jnp.zeros((), self.dtype))
         (_, ret), outs = jax.lax.scan(body, carry0, None, length=int(self.num_steps),
-                                      unroll=self.scan_unroll)
+                                      unroll=unroll)
         return ret, outs
+
+    def _per_platform(self, fn, batch: int, *args):
+        """``fn(unroll, *args)`` with this task's unroll; ``"auto"`` decides per platform."""
+        if self.scan_unroll != "auto":
+            return fn(self.scan_unroll, *args)
+        cpu, gpu = (auto_scan_unroll(self.simulator, batch, p) for p in ("cpu", "gpu"))
+        if cpu == gpu:
+            return fn(cpu, *args)
+        return jax.lax.platform_dependent(*args, cpu=functools.partial(fn, cpu),
+                                          default=functools.partial(fn, gpu))
 
     @functools.cached_property
     def _rollout_jit(self):
-        return jax.jit(jax.vmap(lambda w: self._episode(w, record=False)[0]))
+        def returns(unroll, ws):
+            return jax.vmap(lambda w: self._episode(w, False, unroll)[0])(ws)
+
+        return jax.jit(lambda ws: self._per_platform(returns, ws.shape[0], ws))
 
     @functools.cached_property
     def _trajectory_jit(self):
-        def traj(w):
-            _, (ctrl, qpos, qvel, reward) = self._episode(w, record=True)
+        def traj(unroll, w):
+            _, (ctrl, qpos, qvel, reward) = self._episode(w, True, unroll)
             steps = jnp.arange(1, int(self.num_steps) + 1, dtype=self.dtype)
             return {
                 "time": steps * jnp.asarray(self.dt, self.dtype),
@@ -366,7 +383,29 @@ class Pendulum:
                 "reward": reward,
             }
 
-        return jax.jit(traj)
+        return jax.jit(lambda w: self._per_platform(traj, 1, w))
+
+
+#: GPU unroll of the analytic twin by batch (rollouts in one call, as the jit sees them):
+#: the largest batch each value is used up to. Measured on an H100 (docs/PENDULUM_PERFORMANCE.md
+#: § 9): a loop iteration costs ~8 us however small the batch, so small batches want many steps
+#: per iteration; past the L2, long unrolled chains spill and 4 is best.
+GPU_TWIN_UNROLL = ((2**18, 16), (None, 4))
+
+
+def auto_scan_unroll(simulator: str, batch: int, platform: str) -> int:
+    """The ``scan_unroll`` that ``scan_unroll="auto"`` uses for a batch on a platform.
+
+    CPU: 1 (on XLA:CPU unrolling made both simulators slower, §§ 5 and 9). GPU and other
+    accelerators: the twin by :data:`GPU_TWIN_UNROLL`; MJX 1 (its step is many kernels of
+    its own, and unrolling did not speed it up, § 8).
+    """
+    if platform == "cpu" or simulator != "analytic":
+        return 1
+    for limit, unroll in GPU_TWIN_UNROLL:
+        if limit is None or batch <= limit:
+            return unroll
+    raise AssertionError("GPU_TWIN_UNROLL must end with a (None, k) row")
 
 
 def energy_pumping_reversals(
