@@ -290,6 +290,8 @@ def bench_group(simulator, batch, steps, reps, dtype, seed, unrolls, jacobians, 
     import jax
     import jax.numpy as jnp
 
+    from jpgpe.tasks.pendulum import auto_scan_unroll
+
     variants = []
     for jac in (jacobians if simulator == "mjx" else [None]):
         for u in unrolls:
@@ -298,8 +300,11 @@ def bench_group(simulator, batch, steps, reps, dtype, seed, unrolls, jacobians, 
             t0 = time.perf_counter()
             first = np.asarray(jax.block_until_ready(compiled(w)))  # warm-up
             first_s = time.perf_counter() - t0
+            resolved = (auto_scan_unroll(simulator, batch, jax.default_backend())
+                        if u == "auto" else u)
             variants.append({"task": task, "w": w, "compiled": compiled, "jacobian": jac,
-                             "unroll": u, "compile_s": compile_s, "first_run_s": first_s,
+                             "unroll": u, "unroll_resolved": resolved,
+                             "compile_s": compile_s, "first_run_s": first_s,
                              "first": first, "times": []})
     for _ in range(reps):
         for v in variants:
@@ -313,7 +318,7 @@ def bench_group(simulator, batch, steps, reps, dtype, seed, unrolls, jacobians, 
         data_bytes = data_bytes_per_world(v["task"])["total"] if simulator == "mjx" else None
         med = float(np.median(v["times"]))
         text = v["compiled"].as_text()
-        stats = hlo_loop_stats(text, batch, v["unroll"])
+        stats = hlo_loop_stats(text, batch, v["unroll_resolved"])
         if dump_dir is not None:
             jac = f"_{v['jacobian']}" if v["jacobian"] else ""
             (dump_dir / f"{simulator}{jac}_u{v['unroll']}_b{batch}.hlo.txt").write_text(text)
@@ -329,6 +334,7 @@ def bench_group(simulator, batch, steps, reps, dtype, seed, unrolls, jacobians, 
         model["xla_cost_analysis"] = cost
         rows.append({"simulator": simulator, "batch": batch, "steps": steps,
                      "dtype": jnp.dtype(dtype).name, "unroll": v["unroll"],
+                     "unroll_resolved": v["unroll_resolved"],
                      "jacobian": v["jacobian"], "compile_s": round(v["compile_s"], 3),
                      "first_run_s": round(v["first_run_s"], 5),
                      "run_s_median": med, "run_s_all": [round(t, 5) for t in v["times"]],
@@ -355,7 +361,8 @@ def main(argv=None):
     p.add_argument("--mjx-batches", default=None, help="comma list (1,64,1024,4096)")
     p.add_argument("--analytic-batches", default=None, help="comma list (1,64,1024,4096,16384)")
     p.add_argument("--unroll", default="1",
-                   help="comma list of lax.scan unroll values to compare (default 1)")
+                   help="comma list of lax.scan unroll values to compare: positive ints or"
+                        " auto (the task's default, resolved per platform and batch; default 1)")
     p.add_argument("--mjx-jacobian", default="auto",
                    help="comma list of MJX jacobian options to compare: auto (the task's "
                         "default, = dense here), sparse, dense (default auto)")
@@ -375,11 +382,12 @@ def main(argv=None):
     reps = args.reps or (2 if quick else 5)
     mjx_b = _ints(args.mjx_batches or ("1,64" if quick else "1,64,1024,4096"))
     an_b = _ints(args.analytic_batches or ("1,64" if quick else "1,64,1024,4096,16384"))
-    unrolls = _ints(args.unroll)
+    unrolls = [u.strip() for u in args.unroll.split(",") if u.strip()]
     jacobians = [j.strip() for j in args.mjx_jacobian.split(",") if j.strip()]
     sims = [s.strip() for s in args.simulators.split(",") if s.strip()]
-    if not unrolls or min(unrolls) < 1:
-        p.error("--unroll needs positive integers")
+    if not unrolls or not all(u == "auto" or (u.isdigit() and int(u) >= 1) for u in unrolls):
+        p.error(f"--unroll needs positive integers or auto, got {args.unroll!r}")
+    unrolls = [u if u == "auto" else int(u) for u in unrolls]
     bad = set(jacobians) - {"sparse", "dense", "auto"} or set(sims) - {"analytic", "mjx"}
     if bad or not jacobians:
         p.error(f"unknown --mjx-jacobian / --simulators value(s): {sorted(bad)}")

@@ -110,6 +110,20 @@ def test_bench_quick(tmp_path):
         assert r["steps_per_s"] == pytest.approx(r["histories_per_s"] * r["steps"])
 
 
+def test_bench_unroll_auto_is_resolved(tmp_path):
+    """--unroll auto measures the task's default and records what it resolved to here."""
+    _run("benchmarks/bench_pendulum.py", tmp_path, "--simulators", "analytic",
+         "--unroll", "auto,2", "--no-copy-bw")
+    rows = json.loads((tmp_path / "bench.json").read_text())["rows"]
+    got = {(r["batch"], r["unroll"]): r["unroll_resolved"] for r in rows}
+    batches = {b for b, _ in got}
+    assert got == {**{(b, "auto"): 1 for b in batches}, **{(b, 2): 2 for b in batches}}
+    assert all(r["same_returns_as_first_variant"] for r in rows)
+    bad = subprocess.run([sys.executable, str(ROOT / "benchmarks/bench_pendulum.py"),
+                          "--unroll", "0,fast"], cwd=ROOT, capture_output=True, text=True)
+    assert bad.returncode == 2 and "positive integers or auto" in bad.stderr
+
+
 def test_damping_sweep_collects_committed_results(tmp_path):
     if not (ROOT / "results" / "fig7_pendulum" / "summary.json").exists():
         pytest.skip("no committed Fig. 7 results")
