@@ -387,9 +387,10 @@ class Pendulum:
 
 
 #: GPU unroll of the analytic twin by batch (rollouts in one call, as the jit sees them):
-#: the largest batch each value is used up to. Measured on an H100 (docs/PENDULUM_PERFORMANCE.md
-#: § 9): a loop iteration costs ~8 us however small the batch, so small batches want many steps
-#: per iteration; past the L2, long unrolled chains spill and 4 is best.
+#: the largest batch each value is used up to; the last row takes every larger batch. Measured
+#: on an H100 and an H200 (docs/PENDULUM_PERFORMANCE.md §§ 8-9): a loop iteration costs ~8 us
+#: however small the batch, so small batches want many steps per iteration; past the L2, long
+#: unrolled chains spill and 4 is best.
 GPU_TWIN_UNROLL = ((2**18, 16), (None, 4))
 
 
@@ -398,14 +399,14 @@ def auto_scan_unroll(simulator: str, batch: int, platform: str) -> int:
 
     CPU: 1 (on XLA:CPU unrolling made both simulators slower, §§ 5 and 9). GPU and other
     accelerators: the twin by :data:`GPU_TWIN_UNROLL`; MJX 1 (its step is many kernels of
-    its own, and unrolling did not speed it up, § 8).
+    its own, and unrolling 4x gained 0-4 % on the H200, § 9).
     """
     if platform == "cpu" or simulator != "analytic":
         return 1
-    for limit, unroll in GPU_TWIN_UNROLL:
-        if limit is None or batch <= limit:
+    for limit, unroll in GPU_TWIN_UNROLL[:-1]:
+        if batch <= limit:
             return unroll
-    raise AssertionError("GPU_TWIN_UNROLL must end with a (None, k) row")
+    return GPU_TWIN_UNROLL[-1][1]
 
 
 def energy_pumping_reversals(
