@@ -10,26 +10,28 @@ Strategies (each ``init / ask / tell``, jit- and vmap-able):
   SysMPGPE  simplified mixture with symmetric sampling (Sec. II-D, F, Eq. 13-16)
   ES        the (mu, lambda)-ES with self-adaptive mutation strengths the paper compares with
 
-The loop: :func:`optimize` (``lax.scan`` over updates, ``vmap`` over runs).
+The loop: :func:`optimize` (``lax.scan`` over updates, ``vmap`` over runs), in
+:mod:`jpgpe.loop`. The paper's settings: :mod:`jpgpe.presets`.
 """
-from . import distributions, normalization, optimizers, tasks
+from . import distributions, kernels, loop, normalization, optimizers, presets, tasks, tuning
 from .checkpoint import CheckpointError
 from .distributions import Mixture
 from .es import ES, ESHyperparams, ESState
-from .mixture_pgpe import MixturePGPE, PGPEHyperparams, PGPEState
+from .loop import OptimizeResult, optimize
+from .mixture_pgpe import MixtureHyperparams, MixturePGPE, MixtureState
 from .mpgpe import MPGPE
 from .optimizers import clipup
 from .pgpe import PGPE
-from .run import OptimizeResult, optimize
 from .sys_mpgpe import SysMPGPE
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"
 
-#: every strategy, by name (the test-suite's registry)
-STRATEGIES = {"PGPE": PGPE, "MPGPE": MPGPE, "SysMPGPE": SysMPGPE, "ES": ES}
+#: every strategy, by name
+STRATEGIES = dict(presets.ALGORITHMS)
 
 __all__ = [
-    "PGPE", "MPGPE", "SysMPGPE", "ES", "MixturePGPE", "Mixture", "PGPEHyperparams", "PGPEState",
-    "ESHyperparams", "ESState", "OptimizeResult", "optimize", "clipup", "CheckpointError",
-    "distributions", "normalization", "optimizers", "tasks", "STRATEGIES",
+    "PGPE", "MPGPE", "SysMPGPE", "ES", "MixturePGPE", "Mixture", "MixtureHyperparams",
+    "MixtureState", "ESHyperparams", "ESState", "OptimizeResult", "optimize", "clipup",
+    "CheckpointError", "distributions", "kernels", "loop", "normalization", "optimizers",
+    "presets", "tasks", "tuning", "STRATEGIES",
 ]

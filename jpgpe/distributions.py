@@ -18,6 +18,8 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
+from . import tuning
+
 Array = jax.Array
 
 _LOG_SQRT_2PI = 0.5 * math.log(2.0 * math.pi)
@@ -57,9 +59,9 @@ def uniform_mixture(
     """A mixture that is (near) uniform over ``[low, high]`` for every parameter.
 
     The interval is cut into K equal cells of width d. For K > 1 each component sits at a
-    cell centre with σ = d/√2: the sum of equally weighted Gaussians spaced d apart with
+    cell center with σ = d/√2: the sum of equally weighted Gaussians spaced d apart with
     that width is flat to about 1e-4 relative ripple inside the interval. For K = 1 (plain
-    PGPE) the single mean is drawn uniformly from the interval (a mean at the centre of a
+    PGPE) the single mean is drawn uniformly from the interval (a mean at the center of a
     symmetric task such as Rastrigin would never move under symmetric sampling) and σ is
     the standard deviation of the uniform distribution, d/√12.
 
@@ -79,8 +81,8 @@ def uniform_mixture(
         means = jax.random.uniform(key, (1, num_params), dtype, low, high)
         std = width / math.sqrt(12.0)
     else:
-        centres = low + width * (jnp.arange(num_components, dtype=dtype) + 0.5)
-        means = jnp.broadcast_to(centres[:, None], (num_components, num_params))
+        centers = low + width * (jnp.arange(num_components, dtype=dtype) + 0.5)
+        means = jnp.broadcast_to(centers[:, None], (num_components, num_params))
         std = width / math.sqrt(2.0)
     if init_std is not None:
         std = init_std
@@ -160,23 +162,24 @@ def component_mask(components: Array, num_components: int) -> Array:
     return components[..., None, :] == jnp.arange(num_components)[:, None]
 
 
+def _gather(values: Array, components: Array) -> Array:
+    return jnp.take_along_axis(values, components, axis=-2)
+
+
+def _one_hot_sum(values: Array, components: Array) -> Array:
+    mask = component_mask(components, values.shape[-2])
+    return jnp.sum(jnp.where(mask, values, 0), axis=-2)
+
+
 def take_components(values: Array, components: Array) -> Array:
     """Select ``values[components[s, i], i]``: ``(K, n), (S, n) -> (S, n)``.
 
-    A gather on CPUs; a one-hot masked sum elsewhere (chosen when XLA lowers the program):
-    on an H100 the one-hot form made a paper-protocol SyS-MPGPE step faster, on the 2-core
-    CPU the gather (``benchmarks/microbench.py write``).
+    Two equal formulations, a gather and a one-hot masked sum; :mod:`jpgpe.tuning` picks
+    one per platform.
     """
     values = jnp.broadcast_to(values, (values.shape[-2], components.shape[-1]))
-
-    def gather(values, components):
-        return jnp.take_along_axis(values, components, axis=-2)
-
-    def one_hot(values, components):
-        mask = component_mask(components, values.shape[-2])
-        return jnp.sum(jnp.where(mask, values, 0), axis=-2)
-
-    return jax.lax.platform_dependent(values, components, cpu=gather, default=one_hot)
+    forms = {"gather": _gather, "one_hot": _one_hot_sum}
+    return tuning.take_components(forms, values, components)
 
 
 def sample(key: Array, mixture: Mixture, num_samples: int) -> tuple[Array, Array]:
@@ -185,8 +188,8 @@ def sample(key: Array, mixture: Mixture, num_samples: int) -> tuple[Array, Array
     Returns:
       ``(theta, components)`` of shapes ``(S, n)`` (float) and ``(S, n)`` (int).
     """
-    centres, eps, components = sample_symmetric(key, mixture, num_samples)
-    return centres + eps, components
+    centers, eps, components = sample_symmetric(key, mixture, num_samples)
+    return centers + eps, components
 
 
 def sample_symmetric(key: Array, mixture: Mixture, num_pairs: int, return_chosen: bool = False):
@@ -197,9 +200,9 @@ def sample_symmetric(key: Array, mixture: Mixture, num_pairs: int, return_chosen
     serves both the component choice and the noise.
 
     Returns:
-      ``(centres, perturbations, components)``, each ``(num_pairs, n)``; with
+      ``(centers, perturbations, components)``, each ``(num_pairs, n)``; with
       ``return_chosen`` also a :class:`Mixture` of ``(num_pairs, n)`` leaves holding the
-      chosen components' π, μ (the centres) and σ.
+      chosen components' π, μ (the centers) and σ.
     """
     shape, dtype = (num_pairs, mixture.num_params), mixture.means.dtype
     if mixture.num_components == 1:
@@ -215,8 +218,9 @@ def sample_symmetric(key: Array, mixture: Mixture, num_pairs: int, return_chosen
     return out + (chosen,) if return_chosen else out
 
 
-def mode_point(mixture: Mixture) -> Array:
-    """The mean of every parameter's heaviest component: ``(n,)``.
+def center(mixture: Mixture) -> Array:
+    """The center of the search distribution: the mean of every parameter's heaviest
+    component, ``(n,)``.
 
     For K = 1 this is the Gaussian's mean; for a mixture whose weights have converged to
     one component it is the distribution's most probable point.

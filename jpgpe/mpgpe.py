@@ -14,7 +14,7 @@ class MPGPE(MixturePGPE):
 
     Args:
       num_params: n.
-      init_interval: ``(low, high)``: K means at the centres of K equal cells, σ = cell/√2.
+      init_interval: ``(low, high)``: K means at the centers of K equal cells, σ = cell/√2.
       num_components: K (the paper uses 10).
       num_samples: samples per update (the paper: 1); population ``(num_samples, n)``.
       lr_mu, lr_sigma, lr_pi: α_μ, α_σ, α_π.

@@ -5,7 +5,7 @@ estimate (a loss gradient, as optax expects) and scales the transformation's out
 per-group learning rates α_μ, α_σ, α_π, which are traced hyperparameters. Hence any optax
 transformation with a unit learning rate is a drop-in choice:
 
-* ``optax.sgd(1.0)`` (the default) reproduces the paper's plain step, Δ = α · ĝ;
+* :func:`paper_step` (the default, ``optax.sgd(1.0)``) is the paper's plain step, Δ = α · ĝ;
 * ``optax.adam(1.0)`` gives Adam with step sizes α_μ, α_σ, α_π;
 * :func:`clipup` gives ClipUp (Toklu et al., 2020), its speed limit in units of α.
 """
@@ -20,9 +20,23 @@ import optax
 from . import validation
 
 
+#: the paper's plain step as an optax transformation (one shared instance, see is_plain_step)
+_PLAIN_STEP = optax.sgd(1.0)
+
+
 def paper_step() -> optax.GradientTransformation:
-    """The paper's plain gradient step (Eq. 12, 14-17): the update is α times the estimate."""
-    return optax.sgd(1.0)
+    """The paper's plain gradient step (Eq. 12, 14-17): the update is α times the estimate.
+
+    Strategies given this transformation (their default) may apply it with the fused kernel
+    of :mod:`jpgpe.kernels`; any other transformation, ``optax.sgd(1.0)`` included, takes
+    the dense path, which gives the same mixture.
+    """
+    return _PLAIN_STEP
+
+
+def is_plain_step(optimizer) -> bool:
+    """Whether ``optimizer`` is :func:`paper_step`'s transformation."""
+    return optimizer is _PLAIN_STEP
 
 
 class ClipUpState(NamedTuple):

@@ -13,8 +13,9 @@ class PGPE(MixturePGPE):
     Args:
       num_params: n, the length of the parameter vector.
       init_interval: ``(low, high)``: μ starts uniform in it, σ at its width/√12.
-      num_pairs: symmetric pairs per update (``sampling="symmetric"``); population 2·num_pairs.
-      num_samples: samples per update (``sampling="baseline"``).
+      num_pairs: symmetric pairs per update (``sampling="symmetric"``, default 1);
+        population 2·num_pairs.
+      num_samples: samples per update (``sampling="baseline"``, default 1).
       lr_mu, lr_sigma: α_μ, α_σ.
       sampling: ``"symmetric"`` (Eq. 14-16, default) or ``"baseline"`` (Eq. 12, 17).
       **kwargs: any other option of :class:`~jpgpe.mixture_pgpe.MixturePGPE`
@@ -24,18 +25,14 @@ class PGPE(MixturePGPE):
     or ``(num_samples, n)`` (baseline).
     """
 
-    def __init__(self, num_params, init_interval=(-1.0, 1.0), *, num_pairs=1, num_samples=1,
+    def __init__(self, num_params, init_interval=(-1.0, 1.0), *, num_pairs=None, num_samples=None,
                  lr_mu=0.2, lr_sigma=0.2, sampling="symmetric", **kwargs):
-        if sampling == "baseline" and num_pairs != 1:
-            raise ValueError("num_pairs applies to sampling='symmetric'; use num_samples with 'baseline'")
-        if sampling == "symmetric" and num_samples != 1:
-            raise ValueError("num_samples applies to sampling='baseline'; use num_pairs with 'symmetric'")
+        for name in ("lr_pi", "num_components"):
+            if name in kwargs:
+                raise TypeError(f"PGPE has one Gaussian per parameter: {name} does not apply "
+                                "(use jpgpe.SysMPGPE or jpgpe.MPGPE for a mixture)")
         super().__init__(
             num_params, init_interval, num_components=1, sampling=sampling,
-            num_samples=num_pairs if sampling == "symmetric" else num_samples,
-            lr_mu=lr_mu, lr_sigma=lr_sigma, lr_pi=kwargs.pop("lr_pi", 1.0), **kwargs,
+            num_pairs=num_pairs, num_samples=num_samples, lr_mu=lr_mu, lr_sigma=lr_sigma,
+            lr_pi=1.0, **kwargs,
         )
-
-    @property
-    def num_pairs(self) -> int:
-        return self.num_samples if self.sampling == "symmetric" else 0

@@ -20,13 +20,9 @@ import jax
 import jax.numpy as jnp
 
 from . import normalization, validation
+from .kernels import tree_select
 
 Array = jax.Array
-
-
-def keep_unless(ok: Array, new, old):
-    """``new`` where ``ok`` is true, else ``old``, leaf by leaf (pytrees of equal structure)."""
-    return jax.tree.map(lambda a, b: jnp.where(ok, a, b), new, old)
 
 
 class Strategy:
@@ -115,10 +111,23 @@ class Strategy:
         The default selects between whole states; a strategy that changes only a few
         entries per update may override it to guard just those.
         """
-        return keep_unless(any_finite, self._tell(state, ask_state, rewards), state)
+        return tree_select(any_finite, self._tell(state, ask_state, rewards), state)
 
     def _tell(self, state, ask_state, rewards):  # pragma: no cover - overridden
         raise NotImplementedError
+
+    # -- layout of a population, for sharding ----------------------------------------
+    def sample_axes(self) -> dict[str, int]:
+        """The axes that index samples, by name and size: ``{"population": P, ...}``.
+
+        ``optimize(shard="pairs")`` splits arrays along these axes over the devices.
+        """
+        return {"population": self.population_size}
+
+    def ask_state_axes(self, ask_state):
+        """For each leaf of ``ask_state``, the :meth:`sample_axes` name that its leading axis
+        indexes (None: not indexed by sample). Default: every leaf by ``"population"``."""
+        return jax.tree.map(lambda _: "population", ask_state)
 
     def __repr__(self) -> str:
         fields = ", ".join(f"{k}={v!r}" for k, v in self._describe().items())

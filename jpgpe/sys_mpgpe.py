@@ -22,7 +22,7 @@ class SysMPGPE(MixturePGPE):
 
     Args:
       num_params: n.
-      init_interval: ``(low, high)``: K means at the centres of K equal cells, σ = cell/√2.
+      init_interval: ``(low, high)``: K means at the centers of K equal cells, σ = cell/√2.
       num_components: K (the paper uses 10).
       num_pairs: symmetric pairs per update (1 = the paper); population ``(2·num_pairs, n)``.
       lr_mu, lr_sigma, lr_pi: α_μ, α_σ, α_π.
@@ -39,9 +39,5 @@ class SysMPGPE(MixturePGPE):
                  num_pairs=1, lr_mu=0.2, lr_sigma=0.2, lr_pi=0.1, **kwargs):
         super().__init__(
             num_params, init_interval, num_components=num_components, sampling="symmetric",
-            num_samples=num_pairs, lr_mu=lr_mu, lr_sigma=lr_sigma, lr_pi=lr_pi, **kwargs,
+            num_pairs=num_pairs, lr_mu=lr_mu, lr_sigma=lr_sigma, lr_pi=lr_pi, **kwargs,
         )
-
-    @property
-    def num_pairs(self) -> int:
-        return self.num_samples

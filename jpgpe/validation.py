@@ -20,7 +20,7 @@ def positive_int(name: str, value) -> int:
     return int(value)
 
 
-def _as_numbers(name: str, value) -> np.ndarray:
+def as_numbers(name: str, value) -> np.ndarray:
     try:
         arr = np.asarray(value, dtype=np.float64)
     except (TypeError, ValueError):
@@ -30,14 +30,14 @@ def _as_numbers(name: str, value) -> np.ndarray:
 
 def positive(name: str, value):
     """Check a real number (or an array of per-run values) is finite and > 0."""
-    arr = _as_numbers(name, value)
+    arr = as_numbers(name, value)
     if not np.all(np.isfinite(arr)) or np.any(arr <= 0):
         raise ValueError(f"{name} must be finite and > 0, got {value!r}")
     return value
 
 
 def non_negative(name: str, value):
-    arr = _as_numbers(name, value)
+    arr = as_numbers(name, value)
     if not np.all(np.isfinite(arr)) or np.any(arr < 0):
         raise ValueError(f"{name} must be finite and >= 0, got {value!r}")
     return value
@@ -45,7 +45,7 @@ def non_negative(name: str, value):
 
 def in_unit_interval(name: str, value, *, closed_right: bool = False):
     """Check 0 <= value < 1 (or <= 1 when ``closed_right``)."""
-    arr = _as_numbers(name, value)
+    arr = as_numbers(name, value)
     ok = (arr >= 0) & ((arr <= 1) if closed_right else (arr < 1))
     if not np.all(np.isfinite(arr)) or not np.all(ok):
         bound = "[0, 1]" if closed_right else "[0, 1)"

@@ -95,10 +95,10 @@ def test_component_samples_are_gaussian_with_its_moments():
 
 def test_symmetric_pairs_are_exactly_symmetric_about_chosen_mean():
     mix = random_mixture(17, 6, 4, jnp.float32)
-    centres, eps, comps = dist.sample_symmetric(jax.random.key(3), mix, 1000)
+    centers, eps, comps = dist.sample_symmetric(jax.random.key(3), mix, 1000)
     chosen = np.take_along_axis(np.asarray(mix.means), np.asarray(comps), axis=0)
-    np.testing.assert_array_equal(np.asarray(centres), chosen)
-    plus, minus = np.asarray(centres + eps), np.asarray(centres - eps)
+    np.testing.assert_array_equal(np.asarray(centers), chosen)
+    plus, minus = np.asarray(centers + eps), np.asarray(centers - eps)
     np.testing.assert_allclose((plus + minus) / 2, chosen, rtol=0, atol=1e-6)
     chosen_std = np.take_along_axis(np.asarray(mix.stds), np.asarray(comps), axis=0)
     z = np.asarray(eps) / chosen_std
@@ -128,8 +128,8 @@ def test_unimodal_initial_mean_is_uniform_in_interval():
     assert abs(m.mean() - 2.0) < 0.1 and abs(m.std() - 8 / np.sqrt(12)) < 0.1
 
 
-def test_mode_point_takes_heaviest_component():
+def test_center_takes_heaviest_component():
     mix = random_mixture(19, 5, 3, jnp.float32)
     best = np.argmax(np.asarray(mix.weights), axis=0)
     expected = np.asarray(mix.means)[best, np.arange(5)]
-    np.testing.assert_array_equal(np.asarray(dist.mode_point(mix)), expected)
+    np.testing.assert_array_equal(np.asarray(dist.center(mix)), expected)

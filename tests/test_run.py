@@ -188,6 +188,9 @@ def test_bad_strategy_configuration(kwargs, error, match):
 @pytest.mark.parametrize("make, error, match", [
     (lambda: jpgpe.PGPE(3, (-1, 1), sampling="gibbs"), ValueError, "sampling"),
     (lambda: jpgpe.PGPE(3, (-1, 1), sampling="baseline", num_pairs=4), ValueError, "num_samples"),
+    (lambda: jpgpe.PGPE(3, (-1, 1), num_samples=4), ValueError, "num_pairs"),
+    (lambda: jpgpe.PGPE(3, (-1, 1), lr_pi=0.1), TypeError, "lr_pi does not apply"),
+    (lambda: jpgpe.PGPE(3, (-1, 1), num_components=3), TypeError, "num_components"),
     (lambda: jpgpe.MPGPE(3, (-1, 1), num_samples=0), ValueError, "num_samples"),
     (lambda: jpgpe.MixturePGPE(3, (-1, 1), responsibilities="exact"), ValueError, "simplified"),
     (lambda: jpgpe.ES(3, (-1, 1), num_parents=10, num_offspring=10), ValueError, "num_offspring > num_parents"),
@@ -227,7 +230,7 @@ def test_bad_optimize_input():
     with pytest.raises(ValueError, match="lr_mu"):
         jpgpe.optimize(s, sphere_max, key, num_evaluations=100, num_runs=2,
                        hyperparams=s.default_hyperparams()._replace(lr_mu=np.array([0.1, -1.0])))
-    with pytest.raises(TypeError, match="PGPEHyperparams"):
+    with pytest.raises(TypeError, match="MixtureHyperparams"):
         jpgpe.optimize(s, sphere_max, key, num_evaluations=100, hyperparams={"lr_mu": 0.1})
     with pytest.raises(ValueError, match="resume"):
         jpgpe.optimize(s, sphere_max, key, num_evaluations=100, resume=True)
@@ -261,7 +264,7 @@ def test_wrong_lengths_in_the_verbs():
         bigger.ask(jax.random.key(0), state)
 
 
-def test_init_mean_sets_the_centre():
+def test_init_mean_sets_the_center():
     for s in (jpgpe.PGPE(3, (-1.0, 1.0)), jpgpe.SysMPGPE(3, (-1.0, 1.0)), jpgpe.ES(3, (-1.0, 1.0))):
         target = jnp.array([0.3, -0.2, 5.0])
         state = s.init(jax.random.key(0), mean=target)

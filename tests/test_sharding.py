@@ -161,7 +161,7 @@ def test_pairs_split_over_devices(sharded_run, name):
     # vmap) not split
     assert seen[("fitness", (16, 12))] == ((None, "pairs"), 4), seen
     assert seen[("perturbations", (8, 12))] == ((None, "pairs"), 4), seen
-    assert seen[("fitness", (1, 12))] == ((), 4), seen  # the centre's value: on every device
+    assert seen[("fitness", (1, 12))] == ((), 4), seen  # the center's value: on every device
     # the state stays whole on every device
     assert r["replicated"] and r["sharded_devices"] == 4, r
     assert r["shard_rows"] == [r["runs"]] * 4, r
@@ -174,7 +174,6 @@ def test_refuses_sizes_that_do_not_divide():
         from jpgpe.tasks.rastrigin import rastrigin
         cases = {
             "runs_indivisible": (jpgpe.PGPE(4), dict(num_runs=6, shard="runs")),
-            "runs_alias": (jpgpe.PGPE(4), dict(num_runs=6, shard_runs=True)),
             "pairs_indivisible": (jpgpe.PGPE(4, num_pairs=6), dict(shard="pairs")),
             "pairs_half": (jpgpe.SysMPGPE(4, num_pairs=2), dict(shard="pairs")),  # 4 samples
             "population_indivisible": (jpgpe.ES(4, num_parents=2, num_offspring=6),
@@ -195,9 +194,9 @@ def test_refuses_sizes_that_do_not_divide():
     r = _run(code, devices=4, timeout=120)
     for name, error in r.items():
         assert error and "divisible by the 4 local devices" in error, (name, error)
-    assert "num_runs" in r["runs_indivisible"] and "got 6" in r["runs_alias"]
-    assert "num_pairs" in r["pairs_indivisible"] and "got 6" in r["pairs_indivisible"]
-    assert "num_pairs" in r["pairs_half"] and "got 2" in r["pairs_half"]
+    assert "num_runs" in r["runs_indivisible"] and "got 6" in r["runs_indivisible"]
+    assert "pairs axis" in r["pairs_indivisible"] and "got 6" in r["pairs_indivisible"]
+    assert "pairs axis" in r["pairs_half"] and "got 2" in r["pairs_half"]
     assert "population" in r["population_indivisible"] and "got 6" in r["population_indivisible"]
     assert "population" in r["baseline_indivisible"]
 
@@ -205,7 +204,6 @@ def test_refuses_sizes_that_do_not_divide():
 @pytest.mark.parametrize("kw, needle", [
     (dict(shard="devices"), "shard must be None, 'runs' or 'pairs'"),
     (dict(shard="none"), "shard must be None"),
-    (dict(shard_runs=True, shard="pairs"), "conflicts"),
 ])
 def test_bad_shard_argument(kw, needle):
     import jax

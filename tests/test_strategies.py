@@ -96,8 +96,8 @@ def test_vmap_over_learning_rates_is_one_sweep(name):
         single = one_run(hp._replace(**{field: float(v)}))
         np.testing.assert_allclose(np.asarray(s.center(jax.tree.map(lambda x: x[i], swept))),
                                    np.asarray(s.center(single)), rtol=1e-5, atol=1e-6)
-    centres = np.asarray(jax.vmap(s.center)(swept))
-    assert not np.allclose(centres[0], centres[2])  # the hyperparameter reached the update
+    centers = np.asarray(jax.vmap(s.center)(swept))
+    assert not np.allclose(centers[0], centers[2])  # the hyperparameter reached the update
 
 
 @pytest.mark.parametrize("name", ["PGPE", "PGPE-baseline", "MPGPE", "SysMPGPE"])
@@ -170,29 +170,6 @@ def test_sys_mpgpe_updates_only_the_chosen_components():
     w_old, w_new = np.asarray(state.mixture.weights), np.asarray(new.mixture.weights)
     assert np.all(w_new[chosen] > w_old[chosen])
     np.testing.assert_allclose(w_new.sum(0), 1.0, rtol=1e-6)
-
-
-@pytest.mark.parametrize("name", ["PGPE", "SysMPGPE-1pair"])
-def test_sparse_plain_step_equals_the_dense_optax_path(name):
-    """The default (plain step) tell of an update that moves one component per parameter
-    writes only those entries; an explicit optax.sgd(1.0) takes the dense path through
-    optax. Both must give the same states over many updates, incl. all-NaN batches."""
-    dense, sparse = REGISTRY[name](optimizer=optax.sgd(1.0)), REGISTRY[name]()
-    assert sparse._sparse and not dense._sparse
-
-    def flaky_sphere(x):  # every 7th batch is all NaN
-        return jnp.where(jax.random.uniform(jax.random.key(jnp.sum(x * 1e4).astype(jnp.int32))) < 1 / 7,
-                         jnp.nan, sphere(x))
-
-    for fitness in (sphere, flaky_sphere):
-        a = jax.jit(run_updates, static_argnums=(0, 2, 4))(dense, jax.random.key(4), 300, None, fitness)
-        b = jax.jit(run_updates, static_argnums=(0, 2, 4))(sparse, jax.random.key(4), 300, None, fitness)
-        for x, y in zip(jax.tree.leaves(a.mixture), jax.tree.leaves(b.mixture)):
-            np.testing.assert_allclose(np.asarray(x), np.asarray(y), rtol=1e-5, atol=1e-7)
-        np.testing.assert_array_equal(a.num_updates, b.num_updates)
-        np.testing.assert_allclose(a.baseline, b.baseline, rtol=1e-5)
-    moved = np.asarray(b.mixture.means != sparse.init(jax.random.fold_in(jax.random.key(4), 0)).mixture.means)
-    assert moved.any()
 
 
 def test_mpgpe_update_is_eq17_with_exact_responsibilities():

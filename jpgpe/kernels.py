@@ -1,0 +1,98 @@
+"""Applying a PGPE-family gradient estimate to the mixture: the step, the floors, π's simplex.
+
+The estimate ĝ itself (Eq. 12-17) is computed in :mod:`jpgpe.mixture_pgpe`; this module
+only turns it into a new mixture, in one of two equivalent ways:
+
+* :func:`dense_update`: ĝ for every ``(K, n)`` entry goes through an optax transformation
+  (fed −ĝ, as optax minimises), is scaled by α_μ, α_σ, α_π and added; then σ and π are
+  floored and every column of π renormalised. Any optax transformation works here.
+* :func:`fused_update`: the paper's plain step (Δ = α ĝ) when each parameter moves exactly
+  one component per update (symmetric sampling with one pair, or K = 1). The step and the
+  floors run on those ``(1, n)`` entries only, which are then written into the ``(K, n)``
+  mixture; π is renormalised over every column. It gives the same mixture as
+  :func:`dense_update` with the plain step (``tests/test_kernels.py``).
+
+:func:`use_fused` says which one an update takes. Both share :func:`step` and
+:func:`floor`, so each rule is written once.
+"""
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+
+from .distributions import Mixture
+
+Array = jax.Array
+
+#: the three groups of mixture parameters, in the order of the step sizes α_π, α_μ, α_σ
+GROUPS = ("weights", "means", "stds")
+
+
+def tree_select(condition: Array, on_true, on_false):
+    """``on_true`` where ``condition`` holds, else ``on_false``, leaf by leaf (equal structures)."""
+    return jax.tree.map(lambda a, b: jnp.where(condition, a, b), on_true, on_false)
+
+
+def as_groups(mixture: Mixture) -> dict:
+    """The mixture as the ``{"weights", "means", "stds"}`` dict that optax and the step see."""
+    return {"weights": mixture.weights, "means": mixture.means, "stds": mixture.stds}
+
+
+def step(params: dict, updates: dict, lr: dict) -> dict:
+    """``params + α · updates`` per group; an entry whose result overflowed keeps its value."""
+    stepped = {k: params[k] + lr[k] * updates[k] for k in params}
+    return {k: jnp.where(jnp.isfinite(v), v, params[k]) for k, v in stepped.items()}
+
+
+def floor(params: dict, min_std: float, min_weight: float) -> dict:
+    """σ ≥ ``min_std`` and π ≥ ``min_weight`` (π not yet renormalised)."""
+    return {
+        "weights": jnp.maximum(params["weights"], min_weight),
+        "means": params["means"],
+        "stds": jnp.maximum(params["stds"], min_std),
+    }
+
+
+def use_fused(plain_step: bool, symmetric: bool, num_components: int, num_pairs: int) -> bool:
+    """Whether an update can take :func:`fused_update`: the plain step, and one component
+    per parameter moved (symmetric sampling with K = 1 or a single pair)."""
+    return plain_step and symmetric and (num_components == 1 or num_pairs == 1)
+
+
+def dense_update(optimizer, opt_state, mixture: Mixture, grads: dict, lr: dict,
+                 min_std: float, min_weight: float, ok: Array):
+    """Step every entry by the optax transformation's output; returns ``(mixture, opt_state)``.
+
+    ``grads`` are ``(K, n)`` reward-gradient estimates per group; where ``ok`` is false the
+    old mixture and optimizer state are returned.
+    """
+    params = as_groups(mixture)
+    loss_grads = jax.tree.map(jnp.negative, grads)
+    updates, new_opt_state = optimizer.update(loss_grads, opt_state, params)
+    p = floor(step(params, updates, lr), min_std, min_weight)
+    new = Mixture(weights=p["weights"] / p["weights"].sum(-2, keepdims=True),
+                  means=p["means"], stds=p["stds"])
+    return tree_select(ok, (new, new_opt_state), (mixture, opt_state))
+
+
+def fused_update(mixture: Mixture, entries: dict, grads: dict, mask: Array | None, lr: dict,
+                 min_std: float, min_weight: float, ok: Array) -> Mixture:
+    """The plain step on the one moving entry per parameter, written into the mixture.
+
+    Args:
+      entries: the moving entries' current values per group, ``(1, n)`` each.
+      grads: their reward-gradient estimates, ``(1, n)`` each.
+      mask: ``(K, n)`` booleans marking the moving entries, or None when K = 1.
+      ok: where false, the old mixture is returned.
+    """
+    new = floor(step(entries, grads, lr), min_std, min_weight)
+    new = tree_select(ok, new, entries)
+    if mask is None:  # K = 1: π stays 1
+        return Mixture(weights=mixture.weights, means=new["means"], stds=new["stds"])
+    # a masked select, not a scatter: XLA:CPU runs a vmapped scatter element by element
+    put = lambda leaf, k: jnp.where(mask, new[k], leaf)  # noqa: E731
+    weights = put(mixture.weights, "weights")
+    weights = jnp.where(ok, jnp.maximum(weights, min_weight), weights)
+    sums = jnp.where(ok, weights.sum(-2, keepdims=True), 1.0)
+    return Mixture(weights=weights / sums, means=put(mixture.means, "means"),
+                   stds=put(mixture.stds, "stds"))

@@ -1,0 +1,77 @@
+"""Eager checks of ``optimize``'s arguments, before anything is traced or run."""
+from __future__ import annotations
+
+import math
+from typing import Callable
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from .. import validation
+from ..strategy import Strategy
+
+
+def check_strategy(strategy) -> Strategy:
+    if not isinstance(strategy, Strategy):
+        raise TypeError("strategy must be a jpgpe strategy (PGPE, MPGPE, SysMPGPE, ES), "
+                        f"got {type(strategy).__name__}")
+    return strategy
+
+
+def check_budget(strategy: Strategy, num_evaluations) -> int:
+    """``num_evaluations`` as an int of at least one update's population."""
+    num_evaluations = validation.positive_int("num_evaluations", num_evaluations)
+    pop = strategy.population_size
+    if num_evaluations < pop:
+        raise ValueError(
+            f"num_evaluations={num_evaluations} is less than one update of "
+            f"{type(strategy).__name__} ({pop} evaluations); allowed: num_evaluations >= {pop}"
+        )
+    return num_evaluations
+
+
+def check_fitness_fn(fitness_fn: Callable, population_size: int, num_params: int, dtype) -> None:
+    """Check ``fitness_fn`` maps ``(P, n)`` floats to ``(P,)`` real numbers (by ``eval_shape``)."""
+    if not callable(fitness_fn):
+        raise TypeError(f"fitness_fn must be callable, got {type(fitness_fn).__name__}")
+    spec = jax.ShapeDtypeStruct((population_size, num_params), dtype)
+    out = jax.eval_shape(fitness_fn, spec)
+    if not isinstance(out, jax.ShapeDtypeStruct):
+        raise TypeError(
+            f"fitness_fn must return one array of shape ({population_size},), got {type(out).__name__}"
+        )
+    if out.shape != (population_size,):
+        raise ValueError(
+            f"fitness_fn must map a ({population_size}, {num_params}) batch to shape "
+            f"({population_size},) (one reward per parameter vector), got {out.shape}"
+        )
+    if not (jnp.issubdtype(out.dtype, jnp.floating) or jnp.issubdtype(out.dtype, jnp.integer)):
+        raise TypeError(f"fitness_fn must return real numbers (float or int), got dtype {out.dtype}")
+
+
+def per_run_hyperparams(strategy: Strategy, hyperparams, num_runs: int):
+    """The hyperparameter NamedTuple with every leaf a float64 ``(num_runs,)`` array."""
+    if hyperparams is None:
+        hyperparams = strategy.default_hyperparams()
+    strategy.check_hyperparams(hyperparams)
+    out = []
+    for name, value in zip(hyperparams._fields, hyperparams):
+        arr = np.asarray(value, dtype=np.float64)
+        if arr.ndim == 0:
+            arr = np.full((num_runs,), arr)
+        elif arr.shape != (num_runs,):
+            raise ValueError(
+                f"hyperparameter {name} must be a scalar or have shape (num_runs,) = "
+                f"({num_runs},), got {arr.shape}"
+            )
+        out.append(arr)
+    return type(hyperparams)(*out)
+
+
+def schedule(num_updates: int, num_log_points: int) -> list[int]:
+    """Updates per logged chunk: at most two distinct lengths (two compilations)."""
+    points = min(num_log_points, num_updates)
+    length = math.ceil(num_updates / points)
+    full, rest = divmod(num_updates, length)
+    return [length] * full + ([rest] if rest else [])

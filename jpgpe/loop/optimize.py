@@ -1,0 +1,142 @@
+"""``optimize``: independent runs of a strategy on a fitness function, logged and resumable.
+
+Updates run in chunks: each chunk is one jit-compiled ``lax.scan`` over updates of all runs
+at once (``vmap``, :mod:`jpgpe.loop.steps`). Between chunks the host logs one curve point,
+advances the progress bar and, when asked, writes a checkpoint. Memory does not grow with
+the number of updates: only the logged points are kept.
+"""
+from __future__ import annotations
+
+import os
+from typing import Callable
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from tqdm.auto import tqdm
+
+from .. import checkpoint as ckpt
+from .. import validation
+from . import checks, keys, layouts, results, steps
+
+Array = jax.Array
+
+
+def optimize(strategy, fitness_fn: Callable[[Array], Array], key, *, num_evaluations: int,
+             num_runs: int = 1, maximize: bool = True, hyperparams=None,
+             num_log_points: int = 200, progress: bool = True,
+             checkpoint_path: str | None = None, checkpoint_every: int = 10,
+             resume: bool = False, shard: str | None = None,
+             unroll: int = 1) -> results.OptimizeResult:
+    """Run ``num_runs`` independent optimisations of ``fitness_fn`` with ``strategy``.
+
+    Args:
+      strategy: a jpgpe strategy (PGPE, MPGPE, SysMPGPE, ES, ...).
+      fitness_fn: maps a ``(P, num_params)`` batch to ``(P,)`` values, jit-able.
+      key: one PRNG key (run r uses an independent key derived from it), or ``num_runs``
+        keys (shape ``(R,)`` typed or ``(R, 2)`` raw), one per run.
+      num_evaluations: budget of fitness evaluations per run; the loop does
+        ``num_evaluations // strategy.population_size`` updates.
+      num_runs: independent runs, vmapped.
+      maximize: True to maximise ``fitness_fn`` (the paper's convention); False to minimise
+        it (the strategy then maximises −fitness; results stay in fitness units).
+      hyperparams: the strategy's hyperparameter NamedTuple; each leaf a scalar or a
+        ``(num_runs,)`` array of per-run values (a meta-parameter sweep in one call).
+      num_log_points: curve points to log (and chunks to run).
+      progress: show a progress bar.
+      checkpoint_path: write an atomic checkpoint here every ``checkpoint_every`` chunks
+        and at the end.
+      resume: continue from ``checkpoint_path`` if it exists (the result is identical to an
+        uninterrupted run).
+      shard: spread the work over all local devices: None (one device), ``"runs"`` (whole
+        runs per device; ``num_runs`` divisible by the device count; bit-identical results)
+        or ``"pairs"`` (every update's samples split over the devices, for few runs with
+        many pairs; the strategy's sample axes divisible by the device count; equal to one
+        device up to float rounding). See :mod:`jpgpe.loop.layouts`.
+      unroll: updates per iteration of the compiled loop (``lax.scan``'s ``unroll``;
+        static); the same results up to float rounding where XLA fuses differently.
+
+    Returns:
+      An :class:`OptimizeResult`. ``L = min(num_log_points, updates)`` points are logged;
+      evaluations that do not fill a whole update are not spent.
+
+    Raises:
+      TypeError, ValueError: bad configuration, or a ``fitness_fn`` whose output has the
+        wrong shape or dtype (checked with ``jax.eval_shape`` before anything runs).
+      jpgpe.CheckpointError: ``resume`` from a corrupt checkpoint or one of another run
+        (its fingerprint covers the strategy, sizes, hyperparameters, sign and key).
+
+    ``fitness_fn`` is traced inside ``jit`` and ``vmap`` (over runs); it sees one run's
+    ``(population_size, num_params)`` batch (with ``shard="pairs"`` split into equal
+    contiguous row blocks, one per device; rows p and P + p of a symmetric pair may lie on
+    different devices). The progress bar shows evaluations per run and the best value over
+    all runs.
+
+    Example::
+
+        strategy = jpgpe.SysMPGPE(20, (-5.12, 5.12))
+        res = jpgpe.optimize(strategy, rastrigin, jax.random.key(0),
+                             num_evaluations=50_000, num_runs=10)
+        res.best_reward          # (10,)
+    """
+    strategy = checks.check_strategy(strategy)
+    num_evaluations = checks.check_budget(strategy, num_evaluations)
+    num_runs = validation.positive_int("num_runs", num_runs)
+    num_log_points = validation.positive_int("num_log_points", num_log_points)
+    checkpoint_every = validation.positive_int("checkpoint_every", checkpoint_every)
+    unroll = validation.positive_int("unroll", unroll)
+    if resume and checkpoint_path is None:
+        raise ValueError("resume=True needs a checkpoint_path")
+    layout = layouts.make_layout(shard, strategy, num_runs)
+    hp = checks.per_run_hyperparams(strategy, hyperparams, num_runs)
+    dtype = strategy.dtype or jnp.result_type(float)
+    checks.check_fitness_fn(fitness_fn, strategy.population_size, strategy.num_params, dtype)
+    sign = 1.0 if maximize else -1.0
+    schedule = checks.schedule(num_evaluations // strategy.population_size, num_log_points)
+
+    init_keys, run_keys = keys.run_keys(key, num_runs)
+    states = jax.jit(jax.vmap(strategy.init))(init_keys, hp)
+    carry = steps.init_carry(states, run_keys, strategy.num_params, dtype)
+    logs = results.empty_logs(num_runs, len(schedule))
+    saver = _Checkpointer(checkpoint_path, checkpoint_every, len(schedule), dict(
+        strategy=repr(strategy), num_runs=num_runs, num_evaluations=num_evaluations,
+        num_log_points=num_log_points, maximize=bool(maximize),
+        hyperparams={k: [float(x).hex() for x in v] for k, v in zip(hp._fields, hp)},
+        key=np.asarray(keys.raw_key(key, num_runs)).tolist()))
+    carry, logs, done = saver.restore(carry, logs) if resume else (carry, logs, 0)
+    carry = layout.place_carry(carry)
+
+    chunk = steps.make_chunk(strategy, fitness_fn, sign, layout, unroll)
+    run_chunk = jax.jit(jax.vmap(chunk, in_axes=(0, None)), static_argnums=1)
+    evaluations = np.cumsum(np.asarray(schedule) * strategy.population_size)
+    bar = tqdm(total=int(evaluations[-1]), initial=int(evaluations[done - 1]) if done else 0,
+               unit="eval", disable=not progress, desc=type(strategy).__name__, leave=False)
+    for i in range(done, len(schedule)):
+        carry, (means, center_values) = run_chunk(carry, schedule[i])
+        results.record(logs, i, sign, means, center_values, carry.best_reward)
+        bar.update(schedule[i] * strategy.population_size)
+        bar.set_postfix(best=f"{sign * np.max(np.asarray(carry.best_reward)):.6g}",
+                        refresh=False)
+        saver.after_chunk(i, carry, logs)
+    bar.close()
+    return results.make_result(carry, logs, evaluations, sign, strategy, hp)
+
+
+class _Checkpointer:
+    """Writes ``(carry, logs)`` every ``every`` chunks and after the last; restores them."""
+
+    def __init__(self, path, every: int, num_chunks: int, fingerprint: dict):
+        self.path, self.every, self.num_chunks = path, every, num_chunks
+        self.fingerprint = fingerprint
+
+    def restore(self, carry, logs):
+        """``(carry, logs, chunks done)`` from the checkpoint, or the inputs and 0."""
+        if not os.path.exists(self.path):
+            return carry, logs, 0
+        (carry, logs), extra = ckpt.load(self.path, (carry, logs), self.fingerprint)
+        return jax.tree.map(jnp.asarray, carry), logs, int(extra["chunks_done"])
+
+    def after_chunk(self, i: int, carry, logs) -> None:
+        done = i + 1
+        if self.path is not None and (done % self.every == 0 or done == self.num_chunks):
+            ckpt.save(self.path, (carry, logs), self.fingerprint, {"chunks_done": done})

@@ -1,0 +1,105 @@
+"""The pendulum's two simulators, behind one interface (paper Sec. III-B's dynamics).
+
+A :class:`Simulator` is three pure functions of one pendulum (no batch axis; ``vmap`` them):
+
+* ``init() -> physics``: the physics state at rest, hanging down;
+* ``advance(physics, ctrl) -> physics``: one time step under the normalised control
+  ``ctrl`` of shape ``(1,)`` (clipped to [-1, 1]; torque = u_max * ctrl);
+* ``joint(physics) -> (qpos, qvel)``: the hinge angle (unwrapped, 0 = down) and angular
+  velocity as scalars.
+
+Both simulators step the same equations, MuJoCo's semi-implicit Euler with the damping
+force on the right-hand side *and* in the implicit mass term::
+
+    omega' = omega + dt * (u - b * omega - m g l sin(q)) / (I + dt * b);   q' = q + dt * omega'
+
+:func:`mjx` steps ``mujoco.mjx.step`` on the MJCF of :func:`~.mjcf.make_mjcf`
+(physics = ``mjx.Data``); :func:`analytic` is that formula in plain JAX (physics =
+:class:`JointState`). They agree to float rounding.
+"""
+from __future__ import annotations
+
+from typing import Any, Callable, NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from jpgpe.tasks.pendulum.physics import GRAVITY_TORQUE, HINGE_INERTIA
+
+
+class Simulator(NamedTuple):
+    """``init``, ``advance`` and ``joint`` of one simulator (see the module docstring)."""
+
+    init: Callable[[], Any]
+    advance: Callable[[Any, jax.Array], Any]
+    joint: Callable[[Any], tuple]
+
+
+class JointState(NamedTuple):
+    """The analytic simulator's physics state: hinge angle and angular velocity."""
+
+    qpos: jax.Array
+    qvel: jax.Array
+
+
+def analytic(u_max: float, damping: float, dt: float, dtype) -> Simulator:
+    """The pendulum's equations of motion in plain JAX, in ``dtype``."""
+    # Concrete arrays, even when first built inside someone's jit; ``lax.scan`` then passes
+    # them into its loop as operands, as it does the MJX model.
+    with jax.ensure_compile_time_eval():
+        dt_, b, u_max_, mgl = (jnp.asarray(x, dtype) for x in (dt, damping, u_max,
+                                                               GRAVITY_TORQUE))
+        # MuJoCo Euler with implicit damping: qacc = (M + dt b)^-1 qfrc_smooth, where
+        # qfrc_smooth = actuator - gravity - b qvel (the damping force is on the right too).
+        inv_mass = 1.0 / jnp.asarray(HINGE_INERTIA + dt * damping, dtype)
+
+    def init():
+        zero = jnp.zeros((), dtype)
+        return JointState(zero, zero)
+
+    def advance(physics, ctrl):
+        qpos, qvel = physics
+        u = jnp.clip(ctrl[0], -1.0, 1.0)  # the MJCF's ctrllimited range, as MuJoCo clamps it
+        qfrc = u_max_ * u - mgl * jnp.sin(qpos) - b * qvel
+        qvel = qvel + dt_ * (qfrc * inv_mass)
+        qpos = qpos + dt_ * qvel  # semi-implicit: the position step uses the new velocity
+        return JointState(qpos, qvel)
+
+    def joint(physics):
+        return physics.qpos, physics.qvel
+
+    return Simulator(init, advance, joint)
+
+
+def mjx(mjcf: str, dtype) -> Simulator:
+    """``mujoco.mjx.step`` on the model ``mjcf``, every float of model and data in ``dtype``."""
+    import mujoco
+    from mujoco import mjx as _mjx
+
+    # Built once, as concrete arrays even when first touched inside someone's jit.
+    with jax.ensure_compile_time_eval():
+        model = _cast_floats(_mjx.put_model(mujoco.MjModel.from_xml_string(mjcf)), dtype)
+
+    def init():
+        return _cast_floats(_mjx.make_data(model), dtype)
+
+    def advance(data, ctrl):
+        data = _mjx.step(model, data.replace(ctrl=ctrl))
+        return _cast_floats(data, dtype)  # a no-op unless some leaf was promoted
+
+    def joint(data):
+        return data.qpos[0], data.qvel[0]
+
+    return Simulator(init, advance, joint)
+
+
+def _cast_floats(tree, dtype):
+    def cast(x):
+        if isinstance(x, (jax.Array, np.ndarray, np.floating)) and jnp.issubdtype(
+            x.dtype, jnp.floating
+        ):
+            return jnp.asarray(x, dtype)
+        return x
+
+    return jax.tree_util.tree_map(cast, tree)

@@ -1,0 +1,72 @@
+"""Every platform- or batch-dependent implementation choice of jpgpe, in one place.
+
+Algorithms and tasks describe *what* they compute and offer equivalent formulations of
+the same result; this module decides *which* formulation runs on which platform or batch
+size. The choices change speed only, never the maths (each alternative is tested to give
+the same values). The measurements behind them are in ``docs/PERFORMANCE.md``.
+
+Choices:
+
+* :func:`take_components` -- selecting one component's value per parameter:
+  ``"gather"`` on CPUs, ``"one_hot"`` (a masked sum) on other platforms.
+* :func:`scan_unroll` -- time steps per loop iteration of a simulator's ``lax.scan``:
+  by simulator, platform and batch size, from :data:`TWIN_GPU_UNROLL`.
+
+Platform choices are made when XLA lowers the program (``lax.platform_dependent``), so
+one traced function runs the right branch on whichever device it is compiled for.
+"""
+from __future__ import annotations
+
+import functools
+from typing import Callable
+
+import jax
+
+#: the formulation of ``distributions.take_components`` per platform ("cpu", "default")
+TAKE_COMPONENTS = {"cpu": "gather", "default": "one_hot"}
+
+#: analytic pendulum on accelerators: ``(largest batch, unroll)`` rows; the last row
+#: (limit None) takes every larger batch
+TWIN_GPU_UNROLL = ((2**18, 16), (None, 4))
+
+
+def per_platform(*args, cpu: Callable, default: Callable):
+    """``cpu(*args)`` when compiled for a CPU, ``default(*args)`` elsewhere."""
+    return jax.lax.platform_dependent(*args, cpu=cpu, default=default)
+
+
+def take_components(forms: dict[str, Callable], values, components):
+    """Run the formulation of :data:`TAKE_COMPONENTS` for the platform.
+
+    Args:
+      forms: ``{"gather": fn, "one_hot": fn}``, equivalent functions of
+        ``(values, components)``.
+    """
+    return per_platform(values, components, cpu=forms[TAKE_COMPONENTS["cpu"]],
+                        default=forms[TAKE_COMPONENTS["default"]])
+
+
+def scan_unroll_for(simulator: str, batch: int, platform: str) -> int:
+    """The unroll that ``scan_unroll="auto"`` resolves to for a batch on a platform.
+
+    CPUs: 1 for every simulator. Accelerators: MJX 1; the analytic twin by
+    :data:`TWIN_GPU_UNROLL`.
+    """
+    if platform == "cpu" or simulator != "analytic":
+        return 1
+    for limit, unroll in TWIN_GPU_UNROLL:
+        if limit is None or batch <= limit:
+            return unroll
+    raise AssertionError("TWIN_GPU_UNROLL must end with a row of limit None")
+
+
+def scan_unroll(fn: Callable, simulator: str, batch: int, *args):
+    """``fn(unroll, *args)`` with the unroll of :func:`scan_unroll_for` for the platform.
+
+    ``fn`` is traced once per distinct unroll (once when CPU and accelerator agree).
+    """
+    cpu, other = (scan_unroll_for(simulator, batch, p) for p in ("cpu", "gpu"))
+    if cpu == other:
+        return fn(cpu, *args)
+    return per_platform(*args, cpu=functools.partial(fn, cpu),
+                        default=functools.partial(fn, other))
