@@ -4,9 +4,8 @@ Every parameter θ_i has its own mixture of K Gaussians with weights π_ik, mean
 standard deviations σ_ik (Eq. 10). K = 1 is plain PGPE's diagonal Gaussian (Eq. 9).
 A :class:`Mixture` is a pytree of three ``(K, num_params)`` arrays, so it can be
 ``jit``-ed, ``vmap``-ed, scanned over and checkpointed without special code. Components
-lie along the leading axis so that every reduction over components is a sum of rows
-(vectorised over parameters), which is several times faster on CPUs than reducing a short
-trailing axis.
+lie along the leading axis so that every reduction over components is a sum of rows,
+vectorised over parameters.
 
 All functions are pure. Shapes: ``n`` parameters, ``K`` components, ``S`` samples.
 """

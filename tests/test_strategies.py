@@ -23,6 +23,11 @@ REGISTRY = {
 LR_FIELD = {"ES": "init_step"}
 
 
+def rates(name, lr_mu, lr_sigma, lr_pi):
+    """Step sizes for a registry entry (PGPE has no α_π)."""
+    return dict(lr_mu=lr_mu, lr_sigma=lr_sigma, **({} if name.startswith("PGPE") else {"lr_pi": lr_pi}))
+
+
 def test_registry_covers_every_strategy():
     built = {type(make()).__name__ for make in REGISTRY.values()}
     assert built >= set(jpgpe.STRATEGIES)
@@ -33,15 +38,9 @@ def sphere(x):
 
 
 def run_updates(strategy, key, num_updates, hyperparams=None, fitness=sphere):
-    """Plain ask/tell loop as a scan; returns the final state."""
+    """The library's bare ask/evaluate/tell loop; returns the final state."""
     state = strategy.init(jax.random.fold_in(key, 0), hyperparams)
-
-    def step(state, k):
-        pop, ask = strategy.ask(k, state)
-        return strategy.tell(state, ask, fitness(pop)), None
-
-    state, _ = jax.lax.scan(step, state, jax.random.split(key, num_updates))
-    return state
+    return jpgpe.loop.bare_loop(strategy, fitness, num_updates)(state, jax.random.fold_in(key, 1))
 
 
 @pytest.fixture(params=sorted(REGISTRY))
@@ -103,7 +102,7 @@ def test_vmap_over_learning_rates_is_one_sweep(name):
 @pytest.mark.parametrize("name", ["PGPE", "PGPE-baseline", "MPGPE", "SysMPGPE"])
 def test_invariants_after_many_updates_on_random_rewards(name):
     """10^4 updates with heavy-tailed random rewards: π on the simplex, σ > 0, all finite."""
-    s = REGISTRY[name](lr_mu=0.3, lr_sigma=0.3, lr_pi=0.3)
+    s = REGISTRY[name](**rates(name, 0.3, 0.3, 0.3))
 
     def noise(pop):
         k = jax.random.fold_in(jax.random.key(9), jnp.sum(jnp.abs(pop) * 1e3).astype(jnp.int32))
@@ -130,7 +129,7 @@ def test_es_invariants_after_many_updates():
 @pytest.mark.parametrize("optimizer", [optax.adam(1.0), jpgpe.clipup(max_speed=2.0), optax.sgd(1.0, momentum=0.5)])
 @pytest.mark.parametrize("name", ["PGPE", "SysMPGPE", "MPGPE"])
 def test_optax_transformations_are_drop_in(name, optimizer):
-    s = REGISTRY[name](optimizer=optimizer, lr_mu=0.05, lr_sigma=0.02, lr_pi=0.02)
+    s = REGISTRY[name](optimizer=optimizer, **rates(name, 0.05, 0.02, 0.02))
     start = s.init(jax.random.key(0))
     state = jax.jit(lambda k: run_updates(s, k, 300))(jax.random.key(1))
     before = float(sphere(s.center(start)[None])[0])

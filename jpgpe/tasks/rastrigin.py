@@ -48,8 +48,7 @@ def cos_2pi(x: jnp.ndarray) -> jnp.ndarray:
     half-integers (so Rastrigin is exactly 0 at its minimum) and within a few units in the
     last place elsewhere: more accurate than ``jnp.cos(2 * jnp.pi * x)`` in float32, whose
     argument loses |2πx|·2⁻²⁴ before the cosine sees it. It also vectorises on CPUs,
-    where XLA's ``cos`` does not (about 3× faster for a Rastrigin batch on the 2-core CI
-    machine: ``benchmarks/microbench.py cos``). ``jax.grad`` gives −2π sin(2πx).
+    where XLA's ``cos`` does not. ``jax.grad`` gives −2π sin(2πx).
     """
     x = jnp.asarray(x)
     terms = _COS_TERMS if x.dtype == jnp.float64 else _COS_TERMS[:7]
