@@ -1,14 +1,14 @@
-"""End to end: wall-clock of the whole paper reproduction (experiments/reproduce.py), per figure.
+"""End to end: wall-clock of the whole paper reproduction (experiments.reproduce), per figure.
 
-    python benchmarks/bench_end_to_end.py --quick                  # tiny sizes (minutes on 2 cores)
-    python benchmarks/bench_end_to_end.py                          # paper sizes (GPU; hours on a CPU)
-    python benchmarks/bench_end_to_end.py --only fig2,fig3,fig4    # a first part ...
-    python benchmarks/bench_end_to_end.py --resume                 # ... then the rest, same JSON
+    python -m benchmarks.bench_end_to_end --quick                  # tiny sizes (minutes on 2 cores)
+    python -m benchmarks.bench_end_to_end                          # paper sizes (GPU; hours on a CPU)
+    python -m benchmarks.bench_end_to_end --only fig2,fig3,fig4    # a first part ...
+    python -m benchmarks.bench_end_to_end --resume                 # ... then the rest, same JSON
 
-Every figure runs through ``experiments/reproduce.py`` itself (``reproduce.main(["--only",
+Every figure runs through :mod:`experiments.reproduce` itself (``reproduce.main(["--only",
 fig, ...])``), one after another in this process, so the figures share one JAX start-up as
-in ``python experiments/reproduce.py``. ``--isolate`` runs each figure in its own ``python
-experiments/reproduce.py --only <fig>`` process instead (then a figure's time includes the
+in ``python -m experiments.reproduce``. ``--isolate`` runs each figure in its own ``python
+-m experiments.reproduce --only <fig>`` process instead (then a figure's time includes the
 interpreter and JAX start-up, and ``--timeout`` bounds it). The figures' files go to a fresh
 temporary folder, removed at the end (``--out-root DIR`` keeps them there); the committed
 ``results/`` are never written.
@@ -16,10 +16,10 @@ temporary folder, removed at the end (``--out-root DIR`` keeps them there); the 
 Timed, in seconds: the import of jax, jpgpe and experiments.reproduce (``import_s``), JAX's
 backend start (``backend_init_s``) and a first trivial jit compile (``first_compile_s``);
 then per figure the import of its module (``import_s``) and its reproduce call (``wall_s``;
-``reproduce_wall_s`` is reproduce.py's own figure time, which leaves the import out); and
+``reproduce_wall_s`` is reproduce's own figure time, which leaves the import out); and
 the totals. Compilation inside a figure is part of its ``wall_s``. The 1-minute load
 average before and after each figure is recorded too: on a shared machine, other work
-slows every figure (on 2 CPU cores a load of 6 doubled the --quick times).
+slows every figure.
 
 The JSON (``benchmarks/results/end_to_end-<backend>.json``, with --quick
 ``end_to_end_quick-<backend>.json``, or ``--out``) holds the machine and versions, every
@@ -49,13 +49,13 @@ import sys  # noqa: E402
 import tempfile  # noqa: E402
 from pathlib import Path  # noqa: E402
 
-try:
-    from benchmarks import common
-except ImportError:
-    import common  # type: ignore[no-redef]
+from experiments.lib import tables  # noqa: E402
+
+from benchmarks import common  # noqa: E402
 
 NAME = "end_to_end"
-REPRODUCE = common.ROOT / "experiments" / "reproduce.py"
+#: how a figure is run: ``python -m <REPRODUCE> --only <fig> ...``
+REPRODUCE = "experiments.reproduce"
 #: options that must match between invocations merged into one JSON
 SAME_SIZE = ("quick", "seed", "runs")
 
@@ -113,7 +113,7 @@ def parse(argv):
     p.add_argument("--stop-after", type=float, default=None, metavar="S",
                    help="start no new figure once S seconds have passed (then --resume)")
     p.add_argument("--isolate", action="store_true",
-                   help="each figure in its own `python experiments/reproduce.py` process")
+                   help=f"each figure in its own `python -m {REPRODUCE}` process")
     p.add_argument("--timeout", type=float, default=None,
                    help="with --isolate: seconds per figure before it is killed")
     args = p.parse_args(argv)
@@ -162,18 +162,18 @@ def reproduce_argv(fig: str, args, root: Path, summary: Path) -> list[str]:
 
 
 def run_figure(fig: str, args, root: Path, work: Path) -> dict:
-    """One figure through experiments/reproduce.py: seconds, status, exit status, headline."""
+    """One figure through experiments.reproduce: seconds, status, exit status, headline."""
     from experiments import reproduce
 
     summary = work / f"{fig}.json"
     argv = reproduce_argv(fig, args, root, summary)
-    row = {"figure": fig, "module": reproduce.find_module(fig), "started_utc": _now(),
+    row = {"figure": fig, "module": reproduce.FIGURES.get(fig), "started_utc": _now(),
            "isolated": args.isolate,
-           "command": shlex.join(["python", "experiments/reproduce.py", *argv])}
+           "command": shlex.join(["python", "-m", REPRODUCE, *argv])}
     if not args.isolate and row["module"]:
         t0 = time.perf_counter()
         try:  # import first, timed apart; reproduce.main then finds it imported
-            importlib.import_module(f"experiments.{row['module']}")
+            importlib.import_module(row["module"])
         except Exception:  # noqa: BLE001 - reproduce.main reports it as skipped
             pass
         row["import_s"] = round(time.perf_counter() - t0, 3)
@@ -182,7 +182,7 @@ def run_figure(fig: str, args, root: Path, work: Path) -> dict:
     status = None
     if args.isolate:
         try:
-            rc = subprocess.run([sys.executable, str(REPRODUCE), *argv], cwd=common.ROOT,
+            rc = subprocess.run([sys.executable, "-m", REPRODUCE, *argv], cwd=common.ROOT,
                                 timeout=args.timeout).returncode
         except subprocess.TimeoutExpired:
             rc, status = None, "timeout"
@@ -240,7 +240,7 @@ def main(argv=None) -> int:
     todo = [f for f in args.figures if f not in done]
     index = 1 + max([i["index"] for i in (previous or {}).get("invocations", [])], default=0)
     invocation = {"index": index, "started_utc": _now(),
-                  "command": shlex.join(["python", "benchmarks/bench_end_to_end.py", *argv]),
+                  "command": shlex.join(["python", "-m", "benchmarks.bench_end_to_end", *argv]),
                   "figures_requested": args.figures, "figures_run": [], "startup": start,
                   "machine": common.machine_info(), "finished": False}
     print("#", common.describe_machine(invocation["machine"]), flush=True)
@@ -283,9 +283,10 @@ def main(argv=None) -> int:
 
     doc = json.loads(path.read_text())
     print()
-    common.print_table(doc["figures"], ["figure", "status", "exit_status", "import_s", "wall_s",
+    tables.print_table(doc["figures"], ["figure", "status", "exit_status", "import_s", "wall_s",
                                         "reproduce_wall_s", "loadavg_1m_before", "invocation"],
-                       title="end to end: " + ("--quick sizes" if args.quick else "paper sizes"))
+                       title="end to end: " + ("--quick sizes" if args.quick else "paper sizes"),
+                       align="right")
     print(f"total {doc['total_s']:.1f} s over the figures, {doc['total_with_startup_s']:.1f} s "
           f"with the start-up of {len(doc['invocations'])} invocation(s); "
           + ("complete" if doc["complete"] else f"not ok: {', '.join(doc['not_ok'])}")

@@ -3,13 +3,14 @@
 Workload (the same for every variant): 200-D Rastrigin, 100 independent runs vmapped,
 population 2 (one symmetric pair) per update, ``--updates`` updates per timing, each
 variant a bare jit-compiled ``lax.scan`` over the updates (split the key, ask, evaluate,
-tell), on the same device. Repeats are interleaved (jpgpe PGPE, SyS-MPGPE, evosax PGPE,
+tell; for jpgpe :func:`jpgpe.loop.steps.bare_loop`), on the same device. Repeats are interleaved (jpgpe PGPE, SyS-MPGPE, evosax PGPE,
 floor, jpgpe PGPE, ...), and ratios are medians of the per-repeat ratios.
 
 Variants:
 
-* ``jpgpe.PGPE``: one Gaussian, symmetric sampling, the paper's normalised updates.
-* ``jpgpe.SysMPGPE``: K = 10 components per parameter.
+* ``jpgpe.PGPE``: one Gaussian, symmetric sampling, the paper's normalised updates, at
+  the standard step sizes (:data:`jpgpe.presets.STANDARD_RATES`).
+* ``jpgpe.SysMPGPE``: K = 10 components per parameter, the same step sizes.
 * ``evosax.PGPE``: evosax's defaults (centred-rank fitness shaping, ClipUp on the mean, σ
   change limited to ±20 %); it minimises, so it is given −Rastrigin (the same task,
   maximised); the negation is one op on two numbers.
@@ -19,20 +20,20 @@ Variants:
 evosax is not a dependency of jpgpe (``pip install evosax`` to run this); without it the
 script says so, writes a JSON marked ``skipped`` and exits 0.
 
-    python benchmarks/bench_evosax.py [--quick] [--updates U] [--out PATH]
+    python -m benchmarks.bench_evosax [--quick] [--updates U] [--out PATH]
 """
 from __future__ import annotations
 
 import sys
 
-try:
-    from benchmarks import common
-except ImportError:
-    import common  # type: ignore[no-redef]
+from experiments.lib import records, tables
+from jpgpe import presets
 
-NUM_PARAMS = 200
-NUM_RUNS = 100
-BOX = (-5.12, 5.12)
+from benchmarks import common
+
+NUM_PARAMS = presets.FIGURES["fig2"].num_params
+NUM_RUNS = presets.FIGURES["fig2"].runs
+BOX = presets.RASTRIGIN_INTERVAL
 
 
 def evosax_scan(n: int, num_updates: int, fitness_fn, unroll: int = 1):
@@ -61,6 +62,18 @@ def evosax_scan(n: int, num_updates: int, fitness_fn, unroll: int = 1):
         return jax.lax.scan(step, (state, key), None, length=num_updates, unroll=unroll)[0]
 
     return jax.vmap(init), jax.vmap(one_run), repr(strategy.optimizer) if hasattr(strategy, "optimizer") else ""
+
+
+def evosax_runs(n: int, num_updates: int, fitness_fn, num_runs: int, key, unroll: int = 1):
+    """``(call, compile_s)``: :func:`evosax_scan` from fresh states, compiled; ``call()`` runs it."""
+    import jax
+
+    init, run, _ = evosax_scan(n, num_updates, fitness_fn, unroll)
+    k_init, k_loop = jax.random.split(key)
+    states = jax.jit(init)(jax.random.split(k_init, num_runs))
+    keys = jax.random.split(k_loop, num_runs)
+    compiled, compile_s = common.compile_jit(run, states, keys)
+    return (lambda: compiled(states, keys)), compile_s
 
 
 def floor_scan(n: int, num_updates: int, fitness_fn, unroll: int = 1):
@@ -107,9 +120,7 @@ def main(argv=None):
         return 0
 
     import jax
-    import jax.numpy as jnp
 
-    import jpgpe
     rastrigin = common.rastrigin_fn(args.fitness)
 
     n, runs = args.dim, args.runs
@@ -118,40 +129,26 @@ def main(argv=None):
           f"{updates} updates per timing, {repeats} interleaved repeats (median)")
     print("#", common.describe_machine(), flush=True)
 
-    variants, info = {}, {}
-    lr = dict(lr_mu=0.2, lr_sigma=0.2)
-    for i, (name, s) in enumerate({
-        "jpgpe.PGPE": jpgpe.PGPE(n, BOX, num_pairs=1, **lr),
-        "jpgpe.SysMPGPE": jpgpe.SysMPGPE(n, BOX, num_components=10, num_pairs=1, lr_pi=0.1, **lr),
-    }.items()):
-        states, keys = common.init_states(s, jax.random.fold_in(key, i), runs)
-        compiled, c = common.compile_jit(common.bare_scan(s, rastrigin, updates, args.unroll), states, keys)
-        variants[name] = (compiled, (states, keys))
-        info[name] = {"compile_s": c, "strategy": repr(s)}
+    calls, info = {}, {}
+    for i, name in enumerate(("PGPE", "SysMPGPE")):
+        s = common.strategy(name, n, rates="standard")
+        calls[f"jpgpe.{name}"], c = common.compiled_runs(s, rastrigin, updates, runs,
+                                                         jax.random.fold_in(key, i), args.unroll)
+        info[f"jpgpe.{name}"] = {"compile_s": c, "strategy": repr(s)}
 
-    evo_init, evo_run, _ = evosax_scan(n, updates, rastrigin, args.unroll)
-    k_init, k_loop = jax.random.split(jax.random.fold_in(key, 7))
-    evo_states = jax.jit(evo_init)(jax.random.split(k_init, runs))
-    evo_keys = jax.random.split(k_loop, runs)
-    compiled, c = common.compile_jit(evo_run, evo_states, evo_keys)
-    variants["evosax.PGPE"] = (compiled, (evo_states, evo_keys))
+    calls["evosax.PGPE"], c = evosax_runs(n, updates, rastrigin, runs, jax.random.fold_in(key, 7),
+                                          args.unroll)
     info["evosax.PGPE"] = {"compile_s": c, "strategy": "evosax.algorithms.PGPE(population_size=2) defaults",
-                           "evosax_version": common._version("evosax")}
+                           "evosax_version": records.version_of("evosax")}
 
     means = jax.random.uniform(jax.random.fold_in(key, 9), (runs, n), minval=BOX[0], maxval=BOX[1])
     f_keys = jax.random.split(jax.random.fold_in(key, 10), runs)
     compiled, c = common.compile_jit(floor_scan(n, updates, rastrigin, args.unroll), means, f_keys)
-    variants["floor"] = (compiled, (means, f_keys))
+    calls["floor"] = lambda: compiled(means, f_keys)
     info["floor"] = {"compile_s": c, "strategy": "normal noise + evaluate μ ± ε, no update"}
 
-    calls = {name: (lambda f=f, a=a: f(*a)) for name, (f, a) in variants.items()}
     timed = common.interleaved(calls, repeats)
-    evals = runs * updates * 2
-    rows = []
-    for name, st in timed.items():
-        rows.append({"variant": name, **info[name], **st, "evals_per_timing": evals,
-                     "evals_per_s": evals / st["median_s"],
-                     "us_per_update": 1e6 * st["median_s"] / updates})
+    rows = common.rate_rows(timed, info, runs * updates * 2, updates)
     t = {name: st["all_s"] for name, st in timed.items()}
     ratios = {
         # evaluations/s ratio a/b = time b / time a, per repeat
@@ -161,10 +158,9 @@ def main(argv=None):
         "jpgpe_PGPE_over_floor": common.paired_ratio(t["floor"], t["jpgpe.PGPE"]),
         "evosax_PGPE_over_floor": common.paired_ratio(t["floor"], t["evosax.PGPE"]),
     }
-    common.print_table(rows, ["variant", "compile_s", "median_s", "iqr_s", "us_per_update", "evals_per_s"])
-    print("\nratios of evaluations/s (median of per-repeat ratios [q1, q3]):")
-    for k, r in ratios.items():
-        print(f"  {k:32s} {r['median']:.3f}  [{r['q1']:.3f}, {r['q3']:.3f}]")
+    tables.print_table(rows, ["variant", "compile_s", "median_s", "iqr_s", "us_per_update",
+                              "evals_per_s"], align="right")
+    common.print_ratios(ratios)
     targets = {"jpgpe PGPE >= 2x evosax PGPE": ratios["jpgpe_PGPE_over_evosax_PGPE"]["median"] >= 2.0,
                "SyS-MPGPE >= 0.5x jpgpe PGPE": ratios["SysMPGPE_over_jpgpe_PGPE"]["median"] >= 0.5}
     for k, ok in targets.items():

@@ -1,8 +1,9 @@
 """Throughput with many samples per update: one run, P symmetric pairs, n parameters.
 
 Sweeps pairs per update P ∈ {10, 100, 1000, 10⁴} and dimensions n ∈ {20, 200, 2000} for
-PGPE and SyS-MPGPE (K = 10) on Rastrigin (one run, no vmap over runs: the batch is the
-population). Every timing is a jit-compiled bare ``lax.scan`` of U updates (U chosen so a
+PGPE and SyS-MPGPE (K = 10, Fig. 2's step sizes) on Rastrigin (one run, no vmap over runs:
+the batch is the population). Every timing is the bare compiled step loop
+(:func:`jpgpe.loop.steps.bare_loop`) of U updates (U chosen so a
 timing does about ``--work`` population elements, 5 ≤ U ≤ 2000); medians of interleaved
 repeats (PGPE, SyS-MPGPE, PGPE, ...) per configuration.
 
@@ -19,7 +20,7 @@ The (K, n) state (a few times K·n elements) is left out: it is small when P ≫
 (P, K, n) intermediate, if the compiled program materialises one, is not counted either
 (it is the kind of traffic an optimisation removes). "achieved GB/s" = model bytes / time
 per update; "of copy" = that over the device's measured copy bandwidth (``y = x + 1`` on a
-256 MiB float32 array, read + write bytes / time). A low fraction means the step is bound
+256 MiB float32 array, 16 MiB with --quick, read + write bytes / time). A low fraction means the step is bound
 by something else: arithmetic (RNG, cos), launches or per-op overheads.
 
 Random-number ceiling. On a CPU the step is bound by generating random numbers (threefry
@@ -28,14 +29,13 @@ draws of one update alone (same shapes, same calls, in a scan of the same length
 "of draw rate" = time of the draws / time of the whole update, i.e. the fraction of the
 device's random-number rate the strategy achieves.
 
-    python benchmarks/bench_large_batch.py [--quick] [--pairs 10,100] [--dims 20,200] [--out PATH]
+    python -m benchmarks.bench_large_batch [--quick] [--pairs 10,100] [--dims 20,200] [--out PATH]
 """
 from __future__ import annotations
 
-try:
-    from benchmarks import common
-except ImportError:
-    import common  # type: ignore[no-redef]
+from experiments.lib import tables
+
+from benchmarks import common
 
 BYTES_PER_PN = {"PGPE": 32, "SysMPGPE": 60}
 
@@ -90,6 +90,8 @@ def main(argv=None):
     p.add_argument("--work", type=float, default=None,
                    help="population elements (pop·n·updates) per timing (default 2e8; --quick 1e7)")
     p.add_argument("--strategies", default="PGPE,SysMPGPE")
+    p.add_argument("--copy-elements", type=int, default=None,
+                   help="float32 elements of the copy-bandwidth array (2^26; --quick 2^22)")
     args = p.parse_args(argv)
     pairs = [int(x) for x in (args.pairs or ("10,100" if args.quick else "10,100,1000,10000")).split(",")]
     dims = [int(x) for x in (args.dims or ("20,200" if args.quick else "20,200,2000")).split(",")]
@@ -98,22 +100,16 @@ def main(argv=None):
 
     import jax
 
-    import jpgpe
     from jpgpe.tasks.rastrigin import rastrigin
 
     key = jax.random.key(args.seed)
-    box = (-5.12, 5.12)
-    makers = {
-        "PGPE": lambda n, P: jpgpe.PGPE(n, box, num_pairs=P, lr_mu=0.0125, lr_sigma=0.0125),
-        "SysMPGPE": lambda n, P: jpgpe.SysMPGPE(n, box, num_components=10, num_pairs=P,
-                                                lr_mu=0.0125, lr_sigma=0.0125, lr_pi=0.00625),
-    }
-    names = [s for s in args.strategies.split(",") if s in makers]
+    names = [s for s in args.strategies.split(",") if s in BYTES_PER_PN]
     print(f"# large batch: one run, pairs {pairs}, dims {dims}, ~{work:.0e} elements per timing, "
           f"{repeats} interleaved repeats (median)")
     print("#", common.describe_machine(), flush=True)
-    bw = copy_bandwidth(max(repeats, 3))
-    print(f"copy bandwidth (y = x + 1, 256 MiB f32, read + write): {bw['GB_per_s']:.1f} GB/s", flush=True)
+    bw = copy_bandwidth(max(repeats, 3), args.copy_elements or (1 << 22 if args.quick else 1 << 26))
+    print(f"copy bandwidth (y = x + 1, {4 * bw['elements'] / 2**20:g} MiB f32, read + write): "
+          f"{bw['GB_per_s']:.1f} GB/s", flush=True)
 
     rows = []
     for n in dims:
@@ -122,17 +118,15 @@ def main(argv=None):
             updates = int(min(2000, max(5, work // pop_n)))
             calls, info = {}, {}
             for i, name in enumerate(names):
-                s = makers[name](n, P)
-                states, keys = common.init_states(s, jax.random.fold_in(key, 1000 * i + P + n), 1)
+                s = common.strategy(name, n, num_pairs=P)
+                k = jax.random.fold_in(key, 1000 * i + P + n)
                 try:
-                    f, c = common.compile_jit(common.bare_scan(s, rastrigin, updates), states, keys)
+                    calls[name], info[name] = common.compiled_runs(s, rastrigin, updates, 1, k)
                 except Exception as e:  # noqa: BLE001 - e.g. out of memory on a small device
                     print(f"  {name} n={n} P={P}: not run ({type(e).__name__}: {str(e)[:200]})")
                     continue
-                calls[name] = (lambda f=f, a=(states, keys): f(*a))
-                info[name] = c
-                g, _ = common.compile_jit(draws_scan(name, P, n, updates), keys[0])
-                calls[f"{name} draws"] = (lambda g=g, k=keys[0]: g(k))
+                g, _ = common.compile_jit(draws_scan(name, P, n, updates), k)
+                calls[f"{name} draws"] = (lambda g=g, k=k: g(k))
             try:
                 timed = common.interleaved(calls, repeats)
             except Exception as e:  # noqa: BLE001
@@ -156,9 +150,9 @@ def main(argv=None):
             done = [r for r in rows if r["dim"] == n and r["pairs"] == P]
             print(f"  n={n:5d} P={P:6d}: " + ", ".join(
                 f"{r['strategy']} {r['evals_per_s']:.3g} evals/s" for r in done), flush=True)
-    common.print_table(rows, ["strategy", "dim", "pairs", "updates", "compile_s", "us_per_update",
+    tables.print_table(rows, ["strategy", "dim", "pairs", "updates", "compile_s", "us_per_update",
                               "evals_per_s", "achieved_GB_per_s", "fraction_of_copy_bw",
-                              "draws_us_per_update", "fraction_of_draw_rate"])
+                              "draws_us_per_update", "fraction_of_draw_rate"], align="right")
     path = common.write_json("large_batch", {
         "config": {"pairs": pairs, "dims": dims, "work_elements_per_timing": work,
                    "repeats": repeats, "quick": args.quick, "num_runs": 1,

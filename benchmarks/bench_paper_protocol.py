@@ -6,31 +6,31 @@ offspring. Every timing covers the same number of evaluations per run (``--evals
 default 10⁴ = 5 % of the paper's 2·10⁵ budget: throughput does not depend on the budget,
 only the run time does), for all 100 runs at once.
 
-Two loops are timed:
+Three loops are timed (``--loops``):
 
-* ``scan``: the strategy's ``ask``/``tell`` in a bare jit-compiled ``lax.scan`` over the
-  updates, vmapped over the runs (no logging). Compile time comes from
-  ``jit(...).lower().compile()``; run time is the median of ``--repeats`` calls.
-* ``optimize``: the library loop, ``jpgpe.optimize(..., progress=False)``. It compiles its
-  chunk afresh on every call (the persistent compilation cache is switched on, in a fresh
-  temporary folder, so repeats load the executable instead of running XLA again), so its
-  steady-state speed is measured as a difference: a call
-  of U updates in one chunk (A) and a call of 2U updates in two chunks of the same length
-  (B) compile the same program; the median of B − A is the run time of U updates, and
-  A − (B − A) is what a repeated call costs on top (tracing, loading the cached executable,
-  setup, the centre evaluation); the first, cold call minus the run time is its compile time.
-
-* ``chunk`` (``--loops scan,chunk,optimize``): ``optimize``'s own chunk function (private
-  ``jpgpe.run._make_chunk``) compiled once and timed directly, like ``scan``. A direct check
-  found it costs the same per update as ``scan`` while the ``optimize`` difference B − A came
-  out about 25 % lower on a CPU (cause not established), so ``chunk`` is the precise number
-  for the library loop; ``optimize`` remains the end-to-end view, overheads included.
+* ``scan``: the bare compiled step loop, :func:`jpgpe.loop.steps.bare_loop` (the
+  strategy's ask, the fitness, its tell, in a ``lax.scan`` over the updates; no logging),
+  vmapped over the runs. Compile time comes from ``jit(...).lower().compile()``; run time
+  is the median of ``--repeats`` calls.
+* ``chunk``: ``optimize``'s own chunk function (:func:`jpgpe.loop.steps.make_chunk`, on a
+  carry from :func:`~jpgpe.loop.steps.init_carry`: the update plus best-so-far tracking),
+  compiled once and timed like ``scan``: the per-update cost of the library loop without
+  its per-call overheads.
+* ``optimize``: the library loop end to end, ``jpgpe.optimize(..., progress=False)``,
+  overheads included. It compiles its chunk afresh on every call (the persistent
+  compilation cache is switched on, in a fresh temporary folder, so repeats load the
+  executable instead of running XLA again), so its steady-state speed is measured as a
+  difference: a call of U updates in one chunk (A) and a call of 2U updates in two chunks
+  of the same length (B) compile the same program; the median of B − A is the run time of
+  U updates, and A − (B − A) is what a repeated call costs on top (tracing, loading the
+  cached executable, setup, the centre evaluation); the first, cold call minus the run
+  time is its compile time.
 
 Repeats of all strategies are interleaved (PGPE, SysMPGPE, MPGPE, ES, PGPE, ...), so the
 ratios between them are measured side by side.
 
-    python benchmarks/bench_paper_protocol.py            # default size
-    python benchmarks/bench_paper_protocol.py --quick    # CI size
+    python -m benchmarks.bench_paper_protocol            # default size
+    python -m benchmarks.bench_paper_protocol --quick    # CI size
 """
 from __future__ import annotations
 
@@ -38,49 +38,58 @@ import time
 
 import numpy as np
 
-try:
-    from benchmarks import common
-except ImportError:  # run as a script: benchmarks/ is on sys.path, the repo root is not yet
-    import common  # type: ignore[no-redef]
+from experiments.lib import tables
+from jpgpe import presets
 
-NUM_PARAMS = 200
-NUM_RUNS = 100
+from benchmarks import common
+
+FIG2 = presets.FIGURES["fig2"]
+NUM_PARAMS = FIG2.num_params
+NUM_RUNS = FIG2.runs
+#: the ES of the paper protocol: (μ, λ) = (15, 100)
+ES_POPULATION = dict(num_parents=15, num_offspring=100)
+NAMES = ("PGPE", "SysMPGPE", "MPGPE", "ES")
 
 
 def strategies(n: int, only=None):
     """The four strategies at the paper's Fig. 2 meta-parameters (ES: (15,100))."""
-    import jpgpe
-
-    box = (-5.12, 5.12)
-    made = {
-        "PGPE": lambda: jpgpe.PGPE(n, box, num_pairs=1, lr_mu=0.0125, lr_sigma=0.0125),
-        "SysMPGPE": lambda: jpgpe.SysMPGPE(n, box, num_components=10, num_pairs=1,
-                                           lr_mu=0.0125, lr_sigma=0.0125, lr_pi=0.00625),
-        "MPGPE": lambda: jpgpe.MPGPE(n, box, num_components=10, num_samples=1,
-                                     lr_mu=0.025, lr_sigma=0.025, lr_pi=0.0125),
-        "ES": lambda: jpgpe.ES(n, box, num_parents=15, num_offspring=100),
-    }
-    names = list(made) if not only else [s for s in only if s in made]
-    return {name: made[name]() for name in names}
+    names = NAMES if not only else [s for s in only if s in NAMES]
+    return {name: common.strategy(name, n, **(ES_POPULATION if name == "ES" else {}))
+            for name in names}
 
 
-def bench_scan(strats, fitness, evals, runs, repeats, key):
+def compiled_loop(loop: str, s, fitness, updates: int, runs: int, key):
+    """``(fn, args)``: ``updates`` updates of ``runs`` vmapped runs of strategy ``s``.
+
+    ``loop`` "scan": :func:`jpgpe.loop.steps.bare_loop`, on states and keys; "chunk":
+    :func:`jpgpe.loop.steps.make_chunk`, on the carry ``optimize`` starts from.
+    """
+    import jax
+    import jax.numpy as jnp
+
+    from jpgpe.loop import steps
+
+    states, keys = common.init_states(s, key, runs)
+    if loop == "scan":
+        return common.bare_runs(s, fitness, updates), (states, keys)
+    carry = steps.init_carry(states, keys, s.num_params, s.dtype or jnp.result_type(float))
+    chunk = jax.vmap(steps.make_chunk(s, fitness, 1.0), in_axes=(0, None))
+    return (lambda c: chunk(c, updates)), (carry,)
+
+
+def bench_compiled(loop, strats, fitness, evals, runs, repeats, key):
+    """Rows of the "scan" or "chunk" loop: compiled once, timed with interleaved repeats."""
     import jax
 
     calls, rows = {}, {}
     for i, (name, s) in enumerate(strats.items()):
         updates = max(1, evals // s.population_size)
-        states, keys = common.init_states(s, jax.random.fold_in(key, i), runs)
-        compiled, compile_s = common.compile_jit(common.bare_scan(s, fitness, updates), states, keys)
-        calls[name] = (lambda c=compiled, a=(states, keys): c(*a))
-        rows[name] = {"strategy": name, "loop": "scan", "population": s.population_size,
+        fn, args = compiled_loop(loop, s, fitness, updates, runs, jax.random.fold_in(key, i))
+        compiled, compile_s = common.compile_jit(fn, *args)
+        calls[name] = (lambda c=compiled, a=args: c(*a))
+        rows[name] = {"strategy": name, "loop": loop, "population": s.population_size,
                       "updates": updates, "evals_per_timing": runs * updates * s.population_size,
                       "compile_s": compile_s}
-    return _timed_rows(calls, rows, repeats)
-
-
-def _timed_rows(calls, rows, repeats):
-    """Time ``calls`` interleaved and add medians, evaluations/s and µs per update to ``rows``."""
     timed = common.interleaved(calls, repeats)
     for name, st in timed.items():
         r = rows[name]
@@ -89,30 +98,6 @@ def _timed_rows(calls, rows, repeats):
         r["evals_per_s_q1_q3"] = [r["evals_per_timing"] / st["q3_s"], r["evals_per_timing"] / st["q1_s"]]
         r["us_per_update"] = 1e6 * st["median_s"] / r["updates"]
     return list(rows.values())
-
-
-def bench_chunk(strats, fitness, evals, runs, repeats, key):
-    """The library loop's own chunk (``jpgpe.run._make_chunk``, private), compiled once and
-    timed directly: the per-update cost of ``optimize`` without its per-call overheads."""
-    import jax
-    import jax.numpy as jnp
-    from jpgpe import run as jrun
-
-    calls, rows = {}, {}
-    for i, (name, s) in enumerate(strats.items()):
-        updates = max(1, evals // s.population_size)
-        states, keys = common.init_states(s, jax.random.fold_in(key, i), runs)
-        carry = jrun._Carry(state=states, key=jax.random.key_data(keys),
-                            best_reward=jnp.full((runs,), -jnp.inf),
-                            best_params=jnp.zeros((runs, s.num_params)),
-                            num_nonfinite=jnp.zeros((runs,), jnp.int32))
-        chunk = jax.vmap(jrun._make_chunk(s, fitness, 1.0), in_axes=(0, None))
-        compiled, compile_s = common.compile_jit(chunk, carry, updates, static_argnums=(1,))
-        calls[name] = (lambda c=compiled, a=carry: c(a))
-        rows[name] = {"strategy": name, "loop": "chunk", "population": s.population_size,
-                      "updates": updates, "evals_per_timing": runs * updates * s.population_size,
-                      "compile_s": compile_s}
-    return _timed_rows(calls, rows, repeats)
 
 
 def bench_optimize(strats, fitness, evals, runs, repeats, key):
@@ -183,25 +168,21 @@ def main(argv=None):
           f"{evals} evaluations per run per timing, {repeats} repeats (median)")
     print("#", common.describe_machine(), flush=True)
     rows = []
-    if "scan" in loops:
-        rows += bench_scan(strats, rastrigin, evals, args.runs, repeats, key)
-    if "chunk" in loops:
-        try:
-            rows += bench_chunk(strats, rastrigin, evals, args.runs, repeats, key)
-        except (AttributeError, TypeError) as e:  # private API changed
-            print(f"chunk loop not measured ({type(e).__name__}: {e})")
+    for loop in ("scan", "chunk"):
+        if loop in loops:
+            rows += bench_compiled(loop, strats, rastrigin, evals, args.runs, repeats, key)
     if "optimize" in loops:
         rows += bench_optimize(strats, rastrigin, evals, args.runs, repeats, key)
     ref = {r["loop"]: r["evals_per_s"] for r in rows if r["strategy"] == "PGPE"}
     for r in rows:
         if r["loop"] in ref:
             r["vs_PGPE"] = r["evals_per_s"] / ref[r["loop"]]
-    common.print_table(rows, ["strategy", "loop", "population", "updates", "compile_s",
+    tables.print_table(rows, ["strategy", "loop", "population", "updates", "compile_s",
                               "call_overhead_s", "median_s", "iqr_s", "us_per_update",
-                              "evals_per_s", "vs_PGPE"])
+                              "evals_per_s", "vs_PGPE"], align="right")
     path = common.write_json("paper_protocol", {
         "config": {"num_params": args.dim, "num_runs": args.runs, "evals_per_run_per_timing": evals,
-                   "paper_budget_per_run": 200_000, "repeats": repeats, "quick": args.quick,
+                   "paper_budget_per_run": FIG2.evaluations, "repeats": repeats, "quick": args.quick,
                    "fitness": "jpgpe.tasks.rastrigin.rastrigin (maximised)",
                    "strategies": {k: repr(v) for k, v in strats.items()}},
         "rows": rows}, args.out)

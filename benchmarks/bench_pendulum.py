@@ -29,9 +29,9 @@ Every row also carries a ``model`` entry, read from the compiled program itself
 * ``xla_cost_analysis``: XLA's own flops / transcendentals / bytes estimate (raw; XLA counts
   a while body once, not per iteration, on the CPU).
 
-    python benchmarks/bench_pendulum.py                 # full table, writes results/pendulum_bench/
-    python benchmarks/bench_pendulum.py --quick         # seconds
-    python benchmarks/bench_pendulum.py --unroll 1,4,16 --mjx-jacobian sparse,dense --dump-hlo
+    python -m benchmarks.bench_pendulum                 # full table, writes results/pendulum_bench/
+    python -m benchmarks.bench_pendulum --quick         # seconds
+    python -m benchmarks.bench_pendulum --unroll 1,4,16 --mjx-jacobian sparse,dense --dump-hlo
 """
 from __future__ import annotations
 
@@ -43,12 +43,9 @@ import sys
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
+import numpy as np
 
-import numpy as np  # noqa: E402
-
-from experiments import common  # noqa: E402
+from experiments.lib import records, tables
 
 _DTYPE_BYTES = {"f64": 8, "f32": 4, "f16": 2, "bf16": 2, "s64": 8, "u64": 8, "s32": 4, "u32": 4,
                 "s16": 2, "u16": 2, "s8": 1, "u8": 1, "pred": 1, "c64": 8, "c128": 16}
@@ -234,8 +231,7 @@ def data_bytes_per_world(task) -> dict:
     """Sum of leaf nbytes of one world's ``mjx.Data`` (this task's dtype), by dtype."""
     import jax
 
-    init, _ = task._make_step()
-    leaves = jax.tree_util.tree_leaves(init(None))
+    leaves = jax.tree_util.tree_leaves(task.env.reset(None).data)
     by = collections.Counter()
     for x in leaves:
         by[str(x.dtype)] += int(x.nbytes)
@@ -278,8 +274,10 @@ def compile_one(simulator, batch, steps, dtype, seed, unroll, jacobian):
     kw = {"jacobian": jacobian} if simulator == "mjx" else {}
     task = Pendulum(simulator=simulator, num_steps=steps, dtype=dtype, scan_unroll=unroll, **kw)
     w = jnp.asarray(np.random.default_rng(seed).uniform(-20, 20, (batch, 3)), dtype)
+    import jax
+
     t0 = time.perf_counter()
-    compiled = task._rollout_jit.lower(w).compile()
+    compiled = jax.jit(task.rollout).lower(w).compile()
     compile_s = time.perf_counter() - t0
     return task, w, compiled, compile_s
 
@@ -290,7 +288,7 @@ def bench_group(simulator, batch, steps, reps, dtype, seed, unrolls, jacobians, 
     import jax
     import jax.numpy as jnp
 
-    from jpgpe.tasks.pendulum import auto_scan_unroll
+    from jpgpe.tuning import scan_unroll_for
 
     variants = []
     for jac in (jacobians if simulator == "mjx" else [None]):
@@ -300,7 +298,7 @@ def bench_group(simulator, batch, steps, reps, dtype, seed, unrolls, jacobians, 
             t0 = time.perf_counter()
             first = np.asarray(jax.block_until_ready(compiled(w)))  # warm-up
             first_s = time.perf_counter() - t0
-            resolved = (auto_scan_unroll(simulator, batch, jax.default_backend())
+            resolved = (scan_unroll_for(simulator, batch, jax.default_backend())
                         if u == "auto" else u)
             variants.append({"task": task, "w": w, "compiled": compiled, "jacobian": jac,
                              "unroll": u, "unroll_resolved": resolved,
@@ -391,7 +389,7 @@ def main(argv=None):
     bad = set(jacobians) - {"sparse", "dense", "auto"} or set(sims) - {"analytic", "mjx"}
     if bad or not jacobians:
         p.error(f"unknown --mjx-jacobian / --simulators value(s): {sorted(bad)}")
-    out = args.out or ROOT / "results" / ("_scratch/pendulum_bench" if quick else "pendulum_bench")
+    out = args.out or records.RESULTS_ROOT / ("_scratch/pendulum_bench" if quick else "pendulum_bench")
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     dump_dir = None
@@ -399,6 +397,7 @@ def main(argv=None):
         dump_dir = out / "hlo"
         dump_dir.mkdir(exist_ok=True)
     args.experiment = "bench_pendulum"
+    args.module = __spec__.name
     args.argv = list(sys.argv[1:] if argv is None else argv)
 
     import jax
@@ -435,14 +434,13 @@ def main(argv=None):
         t["GB/s hlo"] = m["achieved_GB_per_s"].get("hlo_bytes_per_step")
         t["GB/s min36"] = m["achieved_GB_per_s"]["min_bytes_per_step"]
         table.append(t)
-    common.print_table(table, title="pendulum rollout throughput (median of reps) and byte model")
+    tables.print_table(table, title="pendulum rollout throughput (median of reps) and byte model")
 
     # the machine may be shared: record how busy it was (1-, 5-, 15-minute load averages)
-    meta = common.metadata(args, mujoco=mujoco.__version__, dtype=jnp.dtype(dtype).name,
-                           load_average=list(os.getloadavg()))
-    meta["command"] = "python benchmarks/bench_pendulum.py" + (
-        " " + " ".join(args.argv) if args.argv else "")
-    common.write_json(out / "bench.json", {"rows": rows, "copy_bandwidth": copy, "meta": meta})
+    meta = records.metadata(args, mujoco=mujoco.__version__, dtype=jnp.dtype(dtype).name,
+                            load_average=list(os.getloadavg()))
+    records.write_json(out / "bench.json", {"rows": rows, "copy_bandwidth": copy, "meta": meta},
+                       allow_nan=True)
     return {"rows": rows, "out": str(out), "copy_bandwidth": copy}
 
 

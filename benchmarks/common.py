@@ -1,109 +1,159 @@
-"""Shared helpers of the jpgpe benchmarks: machine description, timing, tables, JSON.
+"""Timing and output conventions of the jpgpe benchmarks (``python -m benchmarks.<name>``).
 
-Every benchmark script in this folder:
+Every benchmark script in this package:
 
 * describes the machine it ran on (:func:`machine_info`: CPU model and cores, JAX backend
-  and devices, library versions, UTC date);
+  and devices, library versions, UTC date; from :mod:`experiments.lib.records`);
 * separates compile time from run time: a compiled function is timed once as a warm-up
   (compile + first run) and then ``repeats`` times; it reports the **median** and the
   inter-quartile range of those repeats, never the minimum;
 * when it compares variants, interleaves their repeats (A, B, C, A, B, C, ...) so that
   noise from other work on a shared machine hits every variant alike, and quotes ratios
   measured side by side in one process;
-* prints a table and writes ``benchmarks/results/<name>-<backend>.json`` (or ``--out``).
+* prints a table (:mod:`experiments.lib.tables`) and writes
+  ``benchmarks/results/<name>-<backend>.json`` (or ``--out``).
 
-Nothing here assumes a CPU: the same scripts run unchanged on a GPU backend.
+The update the benchmarks time is jpgpe's own (:mod:`jpgpe.loop.steps`); the strategies'
+settings come from :mod:`jpgpe.presets`. Nothing here assumes a CPU: the same scripts run
+unchanged on a GPU backend.
 """
 from __future__ import annotations
 
 import argparse
 import datetime as _dt
-import json
 import os
 import platform
-import subprocess
-import sys
 import time
 from pathlib import Path
-from typing import Callable, Iterable, Mapping, Sequence
+from typing import Callable, Mapping, Sequence
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parent.parent
+from experiments.lib import records
+
+ROOT = records.REPO_ROOT
 RESULTS = Path(__file__).resolve().parent / "results"
-if str(ROOT) not in sys.path:  # run as `python benchmarks/x.py` from anywhere; appended, so
-    sys.path.append(str(ROOT))  # a jpgpe on PYTHONPATH (e.g. a snapshot) still wins
+#: the distributions whose versions a result records (None where not installed)
+VERSIONED = ("jax", "jaxlib", "jpgpe", "optax", "numpy", "evosax")
 
 
 # -- the machine ------------------------------------------------------------------------
-def _cpu_model() -> str:
-    from experiments.common import cpu_model  # one implementation for experiments and benchmarks
-
-    return cpu_model()
-
-
-def _version(module: str) -> str | None:
-    try:
-        from importlib import metadata
-
-        return metadata.version(module)
-    except Exception:  # noqa: BLE001 - not installed, or no metadata
-        return None
-
-
-def _git(*args: str, cwd=ROOT) -> str | None:
-    try:
-        out = subprocess.run(["git", "-C", str(cwd), *args], capture_output=True, text=True,
-                             timeout=10)
-        return out.stdout.strip() if out.returncode == 0 else None
-    except Exception:  # noqa: BLE001
-        return None
-
-
-def _jpgpe_source() -> dict:
-    """Where the imported jpgpe lives, and whether it differs from the checkout's HEAD."""
+def jpgpe_source() -> dict:
+    """Where the imported jpgpe lives, and whether it differs from its checkout's HEAD."""
     import jpgpe
 
     folder = Path(jpgpe.__file__).resolve().parent
-    info = {"path": str(folder), "git_commit": _git("rev-parse", "--short", "HEAD", cwd=folder)}
+    info = {"path": str(folder), "git_commit": records.git("rev-parse", "--short", "HEAD",
+                                                           cwd=folder)}
     if info["git_commit"] is not None:
-        info["uncommitted_changes"] = bool(_git("status", "--porcelain", "--", ".", cwd=folder))
+        info["uncommitted_changes"] = bool(records.git("status", "--porcelain", "--", ".",
+                                                       cwd=folder))
     if os.environ.get("JPGPE_SNAPSHOT_OF"):  # a copy made with `git archive <commit> jpgpe`
         info["snapshot_of_commit"] = os.environ["JPGPE_SNAPSHOT_OF"]
     return info
 
 
 def machine_info() -> dict:
-    """What the numbers were measured on: CPU, cores, JAX backend and devices, versions."""
-    import jax
+    """What the numbers were measured on, under the keys of the benchmark JSON files.
 
-    try:
-        usable = len(os.sched_getaffinity(0))
-    except AttributeError:  # not Linux
-        usable = os.cpu_count()
-    devices = jax.devices()
+    An adapter over :func:`experiments.lib.records.machine_info` (which names the CPU
+    ``cpu`` and the backend ``jax_backend``): the benchmark files keep ``cpu_model`` and
+    ``backend``, and add the date, versions, git commit and the imported jpgpe's source.
+    """
+    m = records.machine_info()
     return {
         "date_utc": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
-        "cpu_model": _cpu_model(),
-        "cpu_count": os.cpu_count(),
-        "cpu_usable": usable,
-        "platform": platform.platform(),
+        "cpu_model": m["cpu"],
+        "cpu_count": m["cpu_count"],
+        "cpu_usable": m["cpu_usable"],
+        "platform": m["platform"],
         "python": platform.python_version(),
-        "backend": jax.default_backend(),
-        "devices": [f"{d.platform}:{getattr(d, 'device_kind', '?')}" for d in devices],
-        "num_devices": len(devices),
-        "versions": {m: _version(m) for m in ("jax", "jaxlib", "jpgpe", "optax", "numpy", "evosax")},
-        "x64": bool(jax.config.jax_enable_x64),
-        "xla_flags": os.environ.get("XLA_FLAGS", ""),
-        "git_commit": _git("rev-parse", "--short", "HEAD"),
-        "jpgpe_source": _jpgpe_source(),
+        "backend": m["jax_backend"],
+        "devices": m["devices"],
+        "num_devices": m["num_devices"],
+        "versions": {d: records.version_of(d) for d in VERSIONED},
+        "x64": m["x64"],
+        "xla_flags": m["xla_flags"],
+        "git_commit": records.git_commit(),
+        "jpgpe_source": jpgpe_source(),
     }
+
+
+def describe_machine(info: dict | None = None) -> str:
+    """One line: CPU, cores, backend and devices, jax versions, date."""
+    info = info or machine_info()
+    v = info["versions"]
+    return (f"{info['cpu_model']} ({info['cpu_usable']}/{info['cpu_count']} cores usable), "
+            f"backend {info['backend']} {info['devices']}, jax {v['jax']}, jaxlib {v['jaxlib']}, "
+            f"{info['date_utc']}")
 
 
 def backend() -> str:
     import jax
 
     return jax.default_backend()
+
+
+# -- the workload ---------------------------------------------------------------------------
+#: ``--rates`` choices: whose step sizes a strategy gets (jpgpe.presets)
+RATES = ("fig2", "standard")
+
+
+def strategy(name: str, num_params: int, *, rates: str = "fig2", **kwargs):
+    """Strategy ``name`` (any spelling of :func:`jpgpe.presets.algorithm_name`) on
+    Rastrigin's box, K = ``presets.NUM_COMPONENTS``, one pair unless ``num_pairs`` is given.
+
+    ``rates``: ``"fig2"``, the paper's Fig. 2 step sizes (MPGPE at twice PGPE's), or
+    ``"standard"`` (:data:`jpgpe.presets.STANDARD_RATES`, the constructors' defaults).
+    ``kwargs`` go to the constructor (``num_pairs``, the ES population, ...).
+    """
+    from jpgpe import presets
+
+    name = presets.algorithm_name(name)
+    table = {"fig2": presets.FIGURES["fig2"].rates.get(name, {}),
+             "standard": presets.STANDARD_RATES}[rates]
+    return presets.build(name, num_params, presets.RASTRIGIN_INTERVAL,
+                         **{**presets.rates_for(name, table), **kwargs})
+
+
+def init_states(strategy, key, num_runs: int):
+    """Per-run initial states and loop keys, both with leading axis ``num_runs``.
+
+    The keys are made as :func:`jpgpe.optimize` makes them (:func:`jpgpe.loop.keys.run_keys`).
+    """
+    import jax
+
+    from jpgpe.loop.keys import run_keys
+
+    init_keys, loop_keys = run_keys(key, num_runs)
+    return jax.jit(jax.vmap(strategy.init))(init_keys), loop_keys
+
+
+def bare_runs(strategy, fitness_fn, num_updates: int, unroll: int = 1):
+    """``(states, keys) -> states``: :func:`jpgpe.loop.steps.bare_loop` vmapped over runs."""
+    import jax
+
+    from jpgpe.loop import steps
+
+    return jax.vmap(steps.bare_loop(strategy, fitness_fn, num_updates, unroll))
+
+
+def compiled_runs(strategy, fitness_fn, num_updates: int, num_runs: int, key, unroll: int = 1):
+    """``(call, compile_s)``: :func:`bare_runs` from fresh states, compiled; ``call()`` runs it."""
+    states, keys = init_states(strategy, key, num_runs)
+    compiled, compile_s = compile_jit(bare_runs(strategy, fitness_fn, num_updates, unroll),
+                                      states, keys)
+    return (lambda: compiled(states, keys)), compile_s
+
+
+FITNESS_CHOICES = ("fast", "reference")
+
+
+def rastrigin_fn(name: str):
+    """The Rastrigin implementation named by ``--fitness``."""
+    from jpgpe.tasks import rastrigin as ras
+
+    return {"fast": ras.rastrigin, "reference": ras.rastrigin_reference}[name]
 
 
 # -- timing -------------------------------------------------------------------------------
@@ -151,13 +201,6 @@ def enable_compilation_cache() -> str:
     return folder
 
 
-def time_call(fn: Callable, *args) -> float:
-    """Seconds for one call of ``fn(*args)``, blocked until its outputs are ready."""
-    t0 = time.perf_counter()
-    block(fn(*args))
-    return time.perf_counter() - t0
-
-
 def interleaved(calls: Mapping[str, Callable[[], object]], repeats: int,
                 warmup: int = 1) -> dict[str, dict]:
     """Time several zero-argument callables with interleaved repeats (A, B, A, B, ...).
@@ -184,6 +227,22 @@ def paired_ratio(a: Sequence[float], b: Sequence[float]) -> dict:
     return {"median": float(med), "q1": float(q1), "q3": float(q3)}
 
 
+def rate_rows(timed: Mapping[str, dict], info: Mapping[str, dict], evals: int,
+              updates: int) -> list[dict]:
+    """One row per variant of :func:`interleaved` timings of ``updates`` updates and
+    ``evals`` evaluations: ``variant``, its ``info``, the stats, evaluations/s, µs/update."""
+    return [{"variant": name, **info[name], **st, "evals_per_timing": evals,
+             "evals_per_s": evals / st["median_s"], "us_per_update": 1e6 * st["median_s"] / updates}
+            for name, st in timed.items()]
+
+
+def print_ratios(ratios: Mapping[str, dict], width: int = 32) -> None:
+    """Print ``{name: paired_ratio(...)}`` as ``name  median  [q1, q3]`` lines."""
+    print("\nratios of evaluations/s (median of per-repeat ratios [q1, q3]):")
+    for k, r in ratios.items():
+        print(f"  {k:{width}s} {r['median']:.3f}  [{r['q1']:.3f}, {r['q3']:.3f}]")
+
+
 # -- command line, output -------------------------------------------------------------------
 def parser(description: str) -> argparse.ArgumentParser:
     """An argument parser with the options every benchmark shares."""
@@ -198,9 +257,6 @@ def parser(description: str) -> argparse.ArgumentParser:
     return p
 
 
-FITNESS_CHOICES = ("fast", "reference")
-
-
 def add_fitness_option(p: argparse.ArgumentParser) -> None:
     """``--fitness``: jpgpe's Rastrigin (polynomial cos, the default) or the textbook one."""
     p.add_argument("--fitness", choices=FITNESS_CHOICES, default="fast",
@@ -209,14 +265,8 @@ def add_fitness_option(p: argparse.ArgumentParser) -> None:
                         "write it; slow on CPUs)")
 
 
-def rastrigin_fn(name: str):
-    """The Rastrigin implementation named by ``--fitness``."""
-    from jpgpe.tasks import rastrigin as ras
-
-    return {"fast": ras.rastrigin, "reference": ras.rastrigin_reference}[name]
-
-
 def output_path(name: str, out: Path | None) -> Path:
+    """``--out`` resolved: a ``.json`` path as given, a folder joined with the default name."""
     default = f"{name}-{backend()}.json"
     if out is None:
         return RESULTS / default
@@ -228,97 +278,5 @@ def output_path(name: str, out: Path | None) -> Path:
 
 def write_json(name: str, payload: dict, out: Path | None = None) -> Path:
     """Write ``{"benchmark": name, "machine": machine_info(), **payload}``; returns the path."""
-    path = output_path(name, out)
-    path.parent.mkdir(parents=True, exist_ok=True)
     doc = {"benchmark": name, "machine": machine_info(), **payload}
-    tmp = path.with_suffix(path.suffix + ".tmp")
-    tmp.write_text(json.dumps(doc, indent=1, default=_jsonable) + "\n")
-    os.replace(tmp, path)
-    return path
-
-
-def _jsonable(x):
-    if isinstance(x, (np.integer,)):
-        return int(x)
-    if isinstance(x, (np.floating,)):
-        return float(x)
-    if isinstance(x, np.ndarray):
-        return x.tolist()
-    if isinstance(x, Path):
-        return str(x)
-    return str(x)
-
-
-def fmt(x, digits: int = 3) -> str:
-    """Compact number formatting for tables (engineering-ish)."""
-    if x is None:
-        return "-"
-    if isinstance(x, str):
-        return x
-    if isinstance(x, (int, np.integer)) and abs(x) < 10**6:
-        return str(int(x))
-    x = float(x)
-    if x != x:
-        return "nan"
-    if x == 0:
-        return "0"
-    if 1e-2 <= abs(x) < 1e5:
-        return f"{x:.{digits}g}"
-    return f"{x:.{digits - 1}e}"
-
-
-def print_table(rows: Iterable[Mapping], columns: Sequence[str], title: str | None = None) -> str:
-    """Print (and return) a plain text table of ``rows`` restricted to ``columns``."""
-    rows = list(rows)
-    cells = [[fmt(r.get(c)) for c in columns] for r in rows]
-    widths = [max([len(c)] + [len(row[i]) for row in cells]) for i, c in enumerate(columns)]
-    lines = []
-    if title:
-        lines.append(title)
-    lines.append("  ".join(c.rjust(w) for c, w in zip(columns, widths)))
-    lines.append("  ".join("-" * w for w in widths))
-    for row in cells:
-        lines.append("  ".join(v.rjust(w) for v, w in zip(row, widths)))
-    text = "\n".join(lines)
-    print(text, flush=True)
-    return text
-
-
-def describe_machine(info: dict | None = None) -> str:
-    info = info or machine_info()
-    v = info["versions"]
-    return (f"{info['cpu_model']} ({info['cpu_usable']}/{info['cpu_count']} cores usable), "
-            f"backend {info['backend']} {info['devices']}, jax {v['jax']}, jaxlib {v['jaxlib']}, "
-            f"{info['date_utc']}")
-
-
-# -- the workloads shared by several benchmarks ------------------------------------------------
-def bare_scan(strategy, fitness_fn, num_updates: int, unroll: int = 1):
-    """``(states, keys) -> (states, keys)``: ``num_updates`` ask/evaluate/tell steps per run.
-
-    The strategies' own verbs in a plain ``lax.scan`` (``unroll`` updates per loop
-    iteration; no logging, no best-so-far
-    tracking), vmapped over the leading run axis of ``states`` and ``keys``. Jit it.
-    """
-    import jax
-
-    def step(carry, _):
-        state, key = carry
-        key, k_ask = jax.random.split(key)
-        population, ask_state = strategy.ask(k_ask, state)
-        state = strategy.tell(state, ask_state, fitness_fn(population))
-        return (state, key), None
-
-    def one_run(state, key):
-        return jax.lax.scan(step, (state, key), None, length=num_updates, unroll=unroll)[0]
-
-    return jax.vmap(one_run)
-
-
-def init_states(strategy, key, num_runs: int):
-    """Per-run initial states and loop keys, both with leading axis ``num_runs``."""
-    import jax
-
-    k_init, k_loop = jax.random.split(key)
-    states = jax.jit(jax.vmap(strategy.init))(jax.random.split(k_init, num_runs))
-    return states, jax.random.split(k_loop, num_runs)
+    return records.write_json(output_path(name, out), doc, allow_nan=True)

@@ -5,26 +5,28 @@ timed in one process with interleaved repeats can. This script imports the jpgpe
 developed (the working tree, or whatever ``import jpgpe`` finds) and the ``jpgpe/``
 package of an older commit (extracted with ``git archive`` into a temporary folder under
 another package name: jpgpe's imports are relative), and times both on the paper's
-protocol (200-D Rastrigin, 100 vmapped runs, one pair per update, bare ``lax.scan``),
-plus evosax's PGPE when it is installed.
+protocol (200-D Rastrigin, 100 vmapped runs, one pair per update), both in the working
+tree's bare compiled step loop (:func:`jpgpe.loop.steps.bare_loop`), plus evosax's PGPE
+when it is installed.
 
-    python benchmarks/compare_versions.py --base d32bbb9            # vs that commit
-    python benchmarks/compare_versions.py --base HEAD --quick       # working tree vs HEAD
+    python -m benchmarks.compare_versions --base d32bbb9            # vs that commit
+    python -m benchmarks.compare_versions --base HEAD --quick       # working tree vs HEAD
 
 Ratios are medians of per-repeat ratios of evaluations/s (new / base, and each vs evosax).
 """
 from __future__ import annotations
 
-import importlib
+import importlib.util
 import subprocess
 import sys
 import tempfile
 from pathlib import Path
 
-try:
-    from benchmarks import common
-except ImportError:
-    import common  # type: ignore[no-redef]
+from experiments.lib import tables
+from jpgpe import presets
+
+from benchmarks import common
+from benchmarks.bench_evosax import evosax_runs
 
 
 def import_commit(commit: str):
@@ -41,26 +43,34 @@ def import_commit(commit: str):
         archive = subprocess.run(["git", "-C", str(common.ROOT), "archive", sha, "jpgpe"],
                                  capture_output=True, check=True).stdout
     name = f"jpgpe_{sha}"
-    folder = Path(tempfile.mkdtemp(prefix="jpgpe-version-"))
-    subprocess.run(["tar", "-x", "-C", str(folder)], input=archive, check=True)
-    (folder / "jpgpe").rename(folder / name)
-    sys.path.insert(0, str(folder))
-    return importlib.import_module(name), sha
+    folder = Path(tempfile.mkdtemp(prefix="jpgpe-version-")) / name
+    subprocess.run(["tar", "-x", "-C", str(folder.parent)], input=archive, check=True)
+    (folder.parent / "jpgpe").rename(folder)
+    # imported from its folder as a package of its own (its imports are relative)
+    spec = importlib.util.spec_from_file_location(name, folder / "__init__.py",
+                                                  submodule_search_locations=[str(folder)])
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module
+    spec.loader.exec_module(module)
+    return module, sha
 
 
-# learning rates (α_μ, α_σ, α_π): Fig. 2's, or the library defaults that bench_evosax.py uses
-RATES = {"fig2": (0.0125, 0.0125, 0.00625), "standard": (0.2, 0.2, 0.1)}
+#: learning rates by name: Fig. 2's, or the standard ones (bench_evosax's)
+RATES = {"fig2": presets.FIG2_RATES, "standard": presets.STANDARD_RATES}
 
 
 def make(lib, name, n, rates="fig2"):
-    box = (-5.12, 5.12)
-    lr_mu, lr_sigma, lr_pi = RATES[rates]
-    if name == "PGPE":
-        return lib.PGPE(n, box, num_pairs=1, lr_mu=lr_mu, lr_sigma=lr_sigma)
+    """Strategy ``name`` of the package ``lib`` (this jpgpe or an older one), one pair.
+
+    The constructor is ``lib``'s own (an old version may have no :mod:`jpgpe.presets`);
+    the settings are this version's presets.
+    """
+    kwargs = dict(num_pairs=1, **presets.rates_for(name, RATES[rates]))
     if name == "SysMPGPE":
-        return lib.SysMPGPE(n, box, num_components=10, num_pairs=1, lr_mu=lr_mu,
-                            lr_sigma=lr_sigma, lr_pi=lr_pi)
-    raise ValueError(name)
+        kwargs["num_components"] = presets.NUM_COMPONENTS
+    elif name != "PGPE":
+        raise ValueError(name)
+    return getattr(lib, name)(n, presets.RASTRIGIN_INTERVAL, **kwargs)
 
 
 def main(argv=None):
@@ -68,12 +78,12 @@ def main(argv=None):
     p.add_argument("--base", default="HEAD",
                    help="commit to compare with (default HEAD), or a jpgpe-<sha>.tar from git archive")
     p.add_argument("--updates", type=int, default=None, help="updates per timing (default 5000; --quick 200)")
-    p.add_argument("--runs", type=int, default=100)
-    p.add_argument("--dim", type=int, default=200)
+    p.add_argument("--runs", type=int, default=presets.FIGURES["fig2"].runs)
+    p.add_argument("--dim", type=int, default=presets.FIGURES["fig2"].num_params)
     p.add_argument("--strategies", default="PGPE,SysMPGPE")
     p.add_argument("--no-evosax", action="store_true")
     p.add_argument("--rates", choices=sorted(RATES), default="fig2",
-                   help="learning rates: Fig. 2's (default) or the standard 0.2/0.2/0.1 of bench_evosax.py")
+                   help="learning rates: Fig. 2's (default) or the standard ones of bench_evosax")
     common.add_fitness_option(p)
     args = p.parse_args(argv)
     updates = args.updates or (200 if args.quick else 5000)
@@ -93,30 +103,20 @@ def main(argv=None):
     for i, sname in enumerate(args.strategies.split(",")):
         for label, lib in (("new", jpgpe), (f"base {sha}", base)):
             s = make(lib, sname, args.dim, args.rates)
-            states, keys = common.init_states(s, jax.random.fold_in(key, i), args.runs)
-            f, c = common.compile_jit(common.bare_scan(s, rastrigin, updates), states, keys)
-            calls[f"{sname} {label}"] = (lambda f=f, a=(states, keys): f(*a))
-            info[f"{sname} {label}"] = c
+            calls[f"{sname} {label}"], c = common.compiled_runs(
+                s, rastrigin, updates, args.runs, jax.random.fold_in(key, i))
+            info[f"{sname} {label}"] = {"compile_s": c}
     if not args.no_evosax:
         try:
-            try:
-                from benchmarks.bench_evosax import evosax_scan
-            except ImportError:
-                from bench_evosax import evosax_scan  # type: ignore[no-redef]
-            init, run, _ = evosax_scan(args.dim, updates, rastrigin)
-            k1, k2 = jax.random.split(jax.random.fold_in(key, 99))
-            st = jax.jit(init)(jax.random.split(k1, args.runs))
-            ks = jax.random.split(k2, args.runs)
-            f, c = common.compile_jit(run, st, ks)
-            calls["evosax.PGPE"] = (lambda f=f, a=(st, ks): f(*a))
-            info["evosax.PGPE"] = c
+            calls["evosax.PGPE"], c = evosax_runs(args.dim, updates, rastrigin, args.runs,
+                                                  jax.random.fold_in(key, 99))
+            info["evosax.PGPE"] = {"compile_s": c}
         except ImportError:
             print("evosax not installed: compared without it")
     timed = common.interleaved(calls, repeats)
-    evals = args.runs * updates * 2
-    rows = [{"variant": k, "compile_s": info[k], **st, "evals_per_s": evals / st["median_s"],
-             "us_per_update": 1e6 * st["median_s"] / updates} for k, st in timed.items()]
-    common.print_table(rows, ["variant", "compile_s", "median_s", "iqr_s", "us_per_update", "evals_per_s"])
+    rows = common.rate_rows(timed, info, args.runs * updates * 2, updates)
+    tables.print_table(rows, ["variant", "compile_s", "median_s", "iqr_s", "us_per_update",
+                              "evals_per_s"], align="right")
     t = {k: st["all_s"] for k, st in timed.items()}
     ratios = {}
     for sname in args.strategies.split(","):
@@ -126,13 +126,11 @@ def main(argv=None):
             ratios[f"{sname} base / evosax PGPE"] = common.paired_ratio(t["evosax.PGPE"], t[f"{sname} base {sha}"])
     if "PGPE new" in t and "SysMPGPE new" in t:
         ratios["SysMPGPE new / PGPE new"] = common.paired_ratio(t["PGPE new"], t["SysMPGPE new"])
-    print("\nratios of evaluations/s (median of per-repeat ratios [q1, q3]):")
-    for k, r in ratios.items():
-        print(f"  {k:34s} {r['median']:.3f}  [{r['q1']:.3f}, {r['q3']:.3f}]")
+    common.print_ratios(ratios, width=34)
     path = common.write_json("compare_versions", {
         "config": {"base_commit": sha, "num_params": args.dim, "num_runs": args.runs,
                    "updates_per_timing": updates, "repeats": repeats, "quick": args.quick, "fitness": args.fitness,
-                   "rates": dict(zip(("lr_mu", "lr_sigma", "lr_pi"), RATES[args.rates]))},
+                   "rates": dict(RATES[args.rates])},
         "rows": rows, "ratios": ratios}, args.out)
     print(f"wrote {path}")
 

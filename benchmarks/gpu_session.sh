@@ -6,7 +6,7 @@
 #                                               # every .gpu/jpgpe-<tag>.tar (git archive <sha> jpgpe)
 #   bash benchmarks/gpu_session.sh pendulum     # MJX and analytic rollouts, byte model, unroll sweep
 #   bash benchmarks/gpu_session.sh twin_unroll  # the twin's unroll at the batches of Figs. 7-8
-#                                               # (the GPU_TWIN_UNROLL table of jpgpe/tasks/pendulum.py)
+#                                               # (the TWIN_GPU_UNROLL table of jpgpe/tuning.py)
 #   FIGS=fig7,fig8 bash benchmarks/gpu_session.sh end_to_end   # full-size reproduction, timed;
 #                                               # again without FIGS (--resume) for the rest
 #
@@ -25,39 +25,39 @@ fi
 export PYTHONUNBUFFERED=1 PYTHONPATH=.:${PYTHONPATH:-}
 nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader | tee "$out/gpu.txt"
 
-bench() {  # bench NAME SCRIPT ARGS...: run one benchmark with a limit, log to $out/NAME.log
-  local name=$1; shift
+bench() {  # bench NAME MODULE ARGS...: python -m benchmarks.MODULE ARGS with a limit, log to $out/NAME.log
+  local name=$1 module=$2; shift 2
   case " ${SKIP:-} " in *" $name "*) echo "== $name: skipped (SKIP)"; return ;; esac
-  echo "== $name: python $*"
+  echo "== $name: python -m benchmarks.$module $*"
   local t0=$SECONDS
-  timeout "${T:-240}" python "$@" > "$out/$name.log" 2>&1
+  timeout "${T:-240}" python -m "benchmarks.$module" "$@" > "$out/$name.log" 2>&1
   echo "   exit $? after $((SECONDS - t0)) s"; tail -n 12 "$out/$name.log"
 }
 
 case "${1:-}" in
   strategies)
-    bench evosax benchmarks/bench_evosax.py
-    bench evosax_unroll8 benchmarks/bench_evosax.py --unroll 8 --out benchmarks/results/evosax_unroll8-gpu.json
-    bench evosax_reference_fitness benchmarks/bench_evosax.py --fitness reference \
+    bench evosax bench_evosax
+    bench evosax_unroll8 bench_evosax --unroll 8 --out benchmarks/results/evosax_unroll8-gpu.json
+    bench evosax_reference_fitness bench_evosax --fitness reference \
       --out benchmarks/results/evosax_reference_fitness-gpu.json
     for base in .gpu/jpgpe-*.tar; do  # the working tree against each archived version
       [ -e "$base" ] || continue
       tag=$(basename "$base" .tar); tag=${tag#jpgpe-}
-      bench "compare_versions_$tag" benchmarks/compare_versions.py --base "$base" --rates standard \
+      bench "compare_versions_$tag" compare_versions --base "$base" --rates standard \
         --out "benchmarks/results/compare_versions_$tag-gpu.json"
     done
-    bench paper_protocol benchmarks/bench_paper_protocol.py
-    bench large_batch benchmarks/bench_large_batch.py
-    bench profile_step benchmarks/profile_step.py
-    bench microbench benchmarks/microbench.py all
+    bench paper_protocol bench_paper_protocol
+    bench large_batch bench_large_batch
+    bench profile_step profile_step
+    bench microbench microbench all
     ;;
   pendulum)  # the measurements docs/PENDULUM_PERFORMANCE.md asks for (SKIP=pendulum_model_analytic: MJX only)
-    bench pendulum_model_analytic benchmarks/bench_pendulum.py --simulators analytic \
+    bench pendulum_model_analytic bench_pendulum --simulators analytic \
       --analytic-batches 1,262144,1048576,4194304,16777216 --unroll 1,4,16 --dump-hlo --no-progress \
       --out "$out/pend_model_analytic"
     [ -e "$out/pend_model_analytic/bench.json" ] &&
       cp "$out/pend_model_analytic/bench.json" benchmarks/results/pendulum_model_analytic-gpu.json
-    bench pendulum_model_mjx benchmarks/bench_pendulum.py --simulators mjx \
+    bench pendulum_model_mjx bench_pendulum --simulators mjx \
       --mjx-batches "${MJX_BATCHES:-1,4096,65536,131072,262144}" --mjx-jacobian dense,sparse \
       --unroll 1,4 --dump-hlo \
       --no-progress --out "$out/pend_model_mjx"
@@ -67,7 +67,7 @@ case "${1:-}" in
   twin_unroll)  # 20 = Fig. 7's paper protocol (10 runs x 1 pair), 20000 = its big protocol
     for part in "small ${SMALL:-20,2000 1,16,32,64,128,256}" "large ${LARGE:-20000,262144,1048576 1,4,8,16,32}"; do
       set -- $part
-      bench "pendulum_twin_unroll_$1" benchmarks/bench_pendulum.py --simulators analytic \
+      bench "pendulum_twin_unroll_$1" bench_pendulum --simulators analytic \
         --analytic-batches "$2" --unroll "$3" --no-copy-bw --no-progress --out "$out/twin_unroll_$1"
       [ -e "$out/twin_unroll_$1/bench.json" ] &&
         cp "$out/twin_unroll_$1/bench.json" "benchmarks/results/pendulum_twin_unroll_$1-gpu.json"
@@ -76,9 +76,9 @@ case "${1:-}" in
   end_to_end)  # FIGS=a,b: those figures into a fresh JSON; unset: --resume the rest
     e2e=benchmarks/results/end_to_end-gpu.json
     if [ -n "${FIGS:-}" ]; then
-      bench end_to_end benchmarks/bench_end_to_end.py --only "$FIGS" --out "$e2e"
+      bench end_to_end bench_end_to_end --only "$FIGS" --out "$e2e"
     else
-      bench end_to_end_resume benchmarks/bench_end_to_end.py --resume --out "$e2e" \
+      bench end_to_end_resume bench_end_to_end --resume --out "$e2e" \
         ${STOP_AFTER:+--stop-after $STOP_AFTER}
     fi
     ;;

@@ -5,25 +5,32 @@ jit-compiled ``lax.scan`` vmapped over 100 runs of n = 200 (``accumulate``: one 
 10⁴ pairs, n = 2000 on a GPU, n = 200 on a CPU; 10³ and 200 with --quick), with
 interleaved repeats:
 
-    python benchmarks/microbench.py rng       # threefry bits/uniform/normal, 1, 4 or 16 updates per call
-    python benchmarks/microbench.py choice    # inverse-CDF component choice: cumsum, running sum, assoc. scan
-    python benchmarks/microbench.py cos       # Rastrigin with jnp.cos vs jpgpe's polynomial cos(2πx)
-    python benchmarks/microbench.py write     # SyS-MPGPE step: gather by take_along_axis or one-hot,
-                                              # write by scatter or masked select
-    python benchmarks/microbench.py accumulate  # many pairs, K > 1: per-component sums of (P, n)
+    python -m benchmarks.microbench rng       # threefry bits/uniform/normal, 1, 4 or 16 updates per call
+    python -m benchmarks.microbench choice    # inverse-CDF component choice: jpgpe's cumsum,
+                                              # running sum, associative scan
+    python -m benchmarks.microbench cos       # Rastrigin with jnp.cos vs jpgpe's polynomial cos(2πx)
+    python -m benchmarks.microbench write     # SyS-MPGPE step: gather by take_along_axis or one-hot,
+                                              # write by masked select (jpgpe's) or scatter
+    python -m benchmarks.microbench accumulate  # many pairs, K > 1: per-component sums of (P, n)
                                               # contributions (one-hot, sibling sums, scatter-add, einsum)
-    python benchmarks/microbench.py all
+    python -m benchmarks.microbench all
+
+Where a variant is jpgpe's own formulation it calls jpgpe (``choose_components``, the
+strategy's ``ask`` and ``tell``, :mod:`jpgpe.kernels`); only the alternatives are written
+here.
 
 It prints µs per update (median and IQR) and writes JSON like every benchmark here.
 """
 from __future__ import annotations
 
-try:
-    from benchmarks import common
-except ImportError:
-    import common  # type: ignore[no-redef]
+import contextlib
 
-RUNS, N, K = 100, 200, 10
+from experiments.lib import tables
+from jpgpe import presets
+
+from benchmarks import common
+
+RUNS, N, K = presets.FIGURES["fig2"].runs, presets.FIGURES["fig2"].num_params, presets.NUM_COMPONENTS
 
 
 def _scan(piece, updates):
@@ -61,9 +68,7 @@ def choice_variants(updates):
     import jax
     import jax.numpy as jnp
 
-    def cumsum(w, u):
-        cdf = jnp.cumsum(w, axis=0)
-        return (u[:, None, :] * cdf[-1] >= cdf).sum(axis=1).clip(max=K - 1)
+    from jpgpe import distributions as dist
 
     def running(w, u):
         x, acc, c = u * w.sum(0), jnp.zeros_like(u), jnp.zeros(u.shape, jnp.int32)
@@ -81,9 +86,12 @@ def choice_variants(updates):
             return choose(w, jax.random.uniform(k, (1, N))), w
         return piece
 
-    variants = {"uniform only": lambda w, u: u, "cumsum": cumsum, "running sum": running,
-                "associative scan": assoc}
-    return {name: _scan(piece_of(f), updates) for name, f in variants.items()}
+    def jpgpe_choice(k, w):  # the same uniform draw, then jpgpe's inverse CDF (a cumsum)
+        return dist.choose_components(k, dist.Mixture(w, w, w), 1), w
+
+    variants = {"uniform only": piece_of(lambda w, u: u), "cumsum": jpgpe_choice,
+                "running sum": piece_of(running), "associative scan": piece_of(assoc)}
+    return {name: _scan(piece, updates) for name, piece in variants.items()}
 
 
 def cos_variants(updates):
@@ -101,58 +109,76 @@ def cos_variants(updates):
     return {name: _scan(piece_of(f), updates) for name, f in variants.items()}
 
 
-def write_variants(updates):
-    """A SyS-MPGPE paper-protocol step (ask, Rastrigin, sparse tell) with each gather/write."""
-    import jax
+def write_strategy():
+    """The SyS-MPGPE of the ``write`` experiment: paper protocol, standard step sizes."""
+    return common.strategy("SysMPGPE", N, rates="standard")
+
+
+@contextlib.contextmanager
+def take_components_as(form: str):
+    """Trace with :data:`jpgpe.tuning.TAKE_COMPONENTS` set to ``form`` on every platform."""
+    from jpgpe import tuning
+
+    saved = dict(tuning.TAKE_COMPONENTS)
+    tuning.TAKE_COMPONENTS.update(cpu=form, default=form)
+    try:
+        yield
+    finally:
+        tuning.TAKE_COMPONENTS.update(saved)
+
+
+def scatter_write(strategy):
+    """A copy of ``strategy`` whose fused update writes the moving entries by a scatter
+    (``.at[c, i].set``) instead of :func:`jpgpe.kernels.fused_update`'s masked select; the
+    step and the floors are :mod:`jpgpe.kernels`'."""
+    import copy
+
     import jax.numpy as jnp
 
-    from jpgpe import distributions as dist
-    from jpgpe import normalization as norm
+    from jpgpe import kernels
+    from jpgpe.distributions import Mixture
+
+    def fused_update(mixture, ask, per_pair, lr, floors, ok):
+        entries = kernels.as_groups(ask.chosen)
+        new = kernels.tree_select(ok, kernels.floor(kernels.step(entries, per_pair, lr), *floors),
+                                  entries)
+        at = (ask.components[0], jnp.arange(mixture.means.shape[-1]))
+        put = lambda leaf, k: leaf.at[at].set(new[k][0], unique_indices=True)  # noqa: E731
+        weights = put(mixture.weights, "weights")
+        return Mixture(weights=weights / weights.sum(-2, keepdims=True),
+                       means=put(mixture.means, "means"), stds=put(mixture.stds, "stds"))
+
+    variant = copy.copy(strategy)
+    variant._fused_update = fused_update
+    return variant
+
+
+def write_variants(updates):
+    """Whole SyS-MPGPE paper-protocol steps (the strategy's ask, Rastrigin, its tell, in
+    :func:`jpgpe.loop.steps.bare_loop`), each with one gather and one write."""
     from jpgpe.tasks.rastrigin import rastrigin
 
-    lr_mu, lr_sigma, lr_pi = 0.2, 0.2, 0.1
+    def loop_of(strategy, form):
+        runs = common.bare_runs(strategy, rastrigin, updates)
 
-    def step_of(gather, write):
-        def piece(k, carry):
-            (w, mu, sd, b, t) = carry
-            u, z = dist._uniforms_and_normals(k, (1, N), mu.dtype)
-            comps = dist._components_from_uniform(dist.Mixture(w, mu, sd), u)
-            if gather == "take":
-                w_c, mu_c, sd_c = (dist.take_components(v, comps) for v in (w, mu, sd))
-            else:
-                mask = dist.component_mask(comps, K)
-                w_c, mu_c, sd_c = (jnp.sum(jnp.where(mask, v, 0), axis=-2) for v in (w, mu, sd))
-            eps = z * sd_c
-            r = rastrigin(jnp.concatenate([mu_c + eps, mu_c - eps]))
-            b0 = jnp.where(t == 0, r.mean(), b)
-            f_mu, f_sp = norm.symmetric_factors(r[:1], r[1:], b0, r.max(), True, -1.0)
-            new_mu = mu_c + lr_mu * f_mu[:, None] * eps
-            new_sd = jnp.maximum(sd_c + lr_sigma * jnp.maximum(f_sp, 0)[:, None]
-                                 * (eps**2 - sd_c**2) / sd_c, 1e-8)
-            new_w = jnp.maximum(w_c + lr_pi * f_sp[:, None], 1e-6)
-            if write == "scatter":
-                idx = (comps[0], jnp.arange(N))
-                put = lambda leaf, v: leaf.at[idx].set(v[0], unique_indices=True)
-            else:
-                mask = dist.component_mask(comps, K)[0]
-                put = lambda leaf, v: jnp.where(mask, v, leaf)
-            w2 = jnp.maximum(put(w, new_w), 1e-6)
-            carry = (w2 / w2.sum(0), put(mu, new_mu), put(sd, new_sd),
-                     norm.moving_average(b0, r.mean(), 0.9), t + 1)
-            return r, carry
-        return piece
+        def traced(keys, states):
+            with take_components_as(form):
+                return runs(states, keys)
+        return traced
 
+    s = write_strategy()
     out = {}
-    for gather in ("take", "one-hot"):
-        for write in ("masked select", "scatter"):
-            out[f"gather {gather}, write {write}"] = _scan(step_of(gather, write), updates)
+    for gather, form in (("take", "gather"), ("one-hot", "one_hot")):
+        for write, strategy in (("masked select", s), ("scatter", scatter_write(s))):
+            out[f"gather {gather}, write {write}"] = loop_of(strategy, form)
     return out
 
 
-def _onehot_sum(c, g):  # what the dense tell does today: one (P, K, n) masked reduction
+def _onehot_sum(c, g):  # what the dense tell does: one (P, K, n) masked reduction
     import jax.numpy as jnp
-    mask = c[:, None, :] == jnp.arange(K)[:, None]
-    return jnp.sum(jnp.where(mask, g[:, None, :], 0.0), axis=0)
+
+    from jpgpe import distributions as dist
+    return jnp.sum(jnp.where(dist.component_mask(c, K), g[:, None, :], 0.0), axis=0)
 
 
 def _sibling_sums(c, g):  # K reductions of the same inputs (XLA may fuse them into one pass)
@@ -207,13 +233,12 @@ def main(argv=None):
     import jax
     import jax.numpy as jnp
 
-    keys = jax.random.split(jax.random.key(args.seed), RUNS)
-    w = jnp.full((RUNS, K, N), 1.0 / K)
-    mu = jnp.broadcast_to(jnp.linspace(-4.6, 4.6, K)[None, :, None], (RUNS, K, N))
-    sd = jnp.full((RUNS, K, N), 0.72)
-    carries = {"rng": jnp.zeros(RUNS), "cos": jnp.zeros(RUNS), "choice": w,
-               "write": (w, mu, sd, jnp.zeros(RUNS), jnp.zeros(RUNS, jnp.int32))}
     names = list(EXPERIMENTS) if args.experiment == "all" else [args.experiment]
+    keys = jax.random.split(jax.random.key(args.seed), RUNS)
+    carries = {"rng": jnp.zeros(RUNS), "cos": jnp.zeros(RUNS),
+               "choice": jnp.full((RUNS, K, N), 1.0 / K)}
+    if "write" in names:  # the strategy's initial states
+        carries["write"] = common.init_states(write_strategy(), jax.random.key(args.seed), RUNS)[0]
     print("#", common.describe_machine())
     results = {}
     for name in names:
@@ -231,7 +256,8 @@ def main(argv=None):
         timed = common.interleaved(calls, repeats)
         rows = [{"experiment": name, "variant": label, "us_per_update": 1e6 * st["median_s"] / steps,
                  "iqr_us": 1e6 * st["iqr_s"] / steps} for label, st in timed.items()]
-        common.print_table(rows, ["experiment", "variant", "us_per_update", "iqr_us"])
+        tables.print_table(rows, ["experiment", "variant", "us_per_update", "iqr_us"],
+                           align="right")
         results[name] = rows
     path = common.write_json("microbench", {"config": {"runs": RUNS, "num_params": N, "num_components": K,
                                                        "updates_per_timing": updates, "repeats": repeats},

@@ -23,32 +23,35 @@ medians reported. The pieces:
                      gather (μ and σ of the chosen components, ε = z·σ, population μ ± ε)
   fitness            Rastrigin of the (2, n) population
   tell: gradient     reward factors and the per-pair (P, n) contributions of the chosen
-                     components (all the default sparse tell needs before writing them)
-  tell: dense scatter+apply  those contributions scattered into (K, n) arrays by (P, K, n)
-                     masks, then the optax update, the α-scaled step, the finiteness guard
-                     and the projection (the path of a stateful optax optimiser)
-  tell: projection   the projection alone (part of "apply")
-  tell: full         ``strategy.tell`` (non-finite policy, baseline, gradient, apply; the
-                     sparse write of the chosen entries with the default plain step)
-  full step          split + ask + fitness + tell: the bare loop's update
+                     components (all the default fused tell needs before writing them)
+  tell: dense scatter+apply  those contributions averaged into (K, n) arrays by (P, K, n)
+                     masks, then :func:`jpgpe.kernels.dense_update` (the optax update, the
+                     α-scaled step, the floors, π renormalised, the finiteness guard: the
+                     path of a stateful optax optimiser)
+  tell: floors       :func:`jpgpe.kernels.floor` alone (σ and π floors, part of "apply")
+  tell: full         ``strategy.tell`` (non-finite policy, baseline, gradient, and with the
+                     default plain step :func:`jpgpe.kernels.fused_update`, the write of
+                     the chosen entries)
+  full step          split + ask + fitness + tell: the bare compiled step loop's update
+                     (:func:`jpgpe.loop.steps.bare_loop`)
 
 It also counts the HLO instructions of the full step's loop body that do work (fusions,
 loops, custom calls, ...; on a GPU each is roughly one kernel launch) and times the noise
 piece with the three PRNG implementations of JAX.
 
-    python benchmarks/profile_step.py [--quick] [--updates U] [--out PATH]
+    python -m benchmarks.profile_step [--quick] [--updates U] [--out PATH]
 """
 from __future__ import annotations
 
 import re
 
-try:
-    from benchmarks import common
-except ImportError:
-    import common  # type: ignore[no-redef]
+from experiments.lib import tables
+from jpgpe import presets
 
-NUM_PARAMS = 200
-NUM_RUNS = 100
+from benchmarks import common
+
+NUM_PARAMS = presets.FIGURES["fig2"].num_params
+NUM_RUNS = presets.FIGURES["fig2"].runs
 
 
 def make_pieces(s, fitness_fn, updates, runs, key):
@@ -57,12 +60,13 @@ def make_pieces(s, fitness_fn, updates, runs, key):
     import jax.numpy as jnp
 
     from jpgpe import distributions as dist
-    
-    n, P = s.num_params, s.num_samples
+    from jpgpe import kernels
+
+    n, P = s.num_params, s.num_pairs
     states, keys = common.init_states(s, key, runs)
     # a realistic mid-run state: run the real loop for a while
-    warm = jax.jit(common.bare_scan(s, fitness_fn, 50))
-    states, keys = warm(states, keys)
+    states = jax.jit(common.bare_runs(s, fitness_fn, 50))(states, keys)
+    keys = jax.vmap(jax.random.fold_in, in_axes=(0, None))(keys, 1)
 
     kx = jax.random.split(jax.random.fold_in(key, 1), 6)
     step_keys = jax.vmap(lambda k: jax.random.split(k, updates))(keys)          # (R, U)
@@ -104,9 +108,15 @@ def make_pieces(s, fitness_fn, updates, runs, key):
         """Per-pair contributions (P, n) of the chosen components (the sparse tell's input)."""
         return s._pair_gradients(ask, r, state.baseline, jnp.max(r) + 1.0, hp_of(state))
 
-    def dense_gradient(state, ask, r):
-        """The same scattered into (K, n) arrays (the dense optax path's input)."""
-        return s._scatter(dist.component_mask(ask.components, s.num_components), *gradient(state, ask, r))
+    def dense_apply(state, ask, r):
+        """The same averaged into (K, n) arrays, applied by the dense optax path."""
+        mask = dist.component_mask(ask.components, s.num_components)
+        grads = s._average_into_components(mask, gradient(state, ask, r))
+        hp = hp_of(state)
+        lr = {"means": hp.lr_mu, "stds": hp.lr_sigma, "weights": hp.lr_pi}
+        mixture, _ = kernels.dense_update(s.optimizer, state.opt_state, state.mixture, grads, lr,
+                                          s.min_std, s.min_weight, jnp.bool_(True))
+        return state._replace(mixture=mixture)
 
     pieces = {
         "harness": (scan_piece(lambda st: jnp.zeros(())), (states, (zeros,))),
@@ -119,15 +129,16 @@ def make_pieces(s, fitness_fn, updates, runs, key):
         "ask (full)": (scan_piece(lambda st, k: s.ask(k, st)), (states, (zeros, step_keys))),
         "fitness": (scan_piece(lambda st, x: fitness_fn(x)), (states, (zeros, ask_pops))),
         "tell: gradient": (scan_piece(gradient), (states, (zeros, ask_states, rewards))),
-        "tell: dense scatter+apply": (scan_state_piece(lambda st, a, r: st._replace(
-            mixture=s._apply(st, dense_gradient(st, a, r))[0])), (states, (ask_states, rewards))),
-        "tell: projection": (scan_state_piece(lambda st, r: st._replace(
-            mixture=s._project({"means": st.mixture.means + 1e-6 * r.mean(),
-                                "stds": st.mixture.stds, "weights": st.mixture.weights}))),
+        "tell: dense scatter+apply": (scan_state_piece(dense_apply),
+                                      (states, (ask_states, rewards))),
+        "tell: floors": (scan_state_piece(lambda st, r: st._replace(mixture=dist.Mixture(
+            **kernels.floor({**kernels.as_groups(st.mixture),
+                             "means": st.mixture.means + 1e-6 * r.mean()},
+                            s.min_std, s.min_weight)))),
             (states, (rewards,))),
         "tell: full": (scan_state_piece(lambda st, a, r: s.tell(st, a, r)),
                        (states, (ask_states, rewards))),
-        "full step": (common.bare_scan(s, fitness_fn, updates), (states, keys)),
+        "full step": (common.bare_runs(s, fitness_fn, updates), (states, keys)),
     }
     return pieces
 
@@ -202,17 +213,11 @@ def main(argv=None):
 
     import jax
 
-    import jpgpe
     from jpgpe.tasks.rastrigin import rastrigin
 
     n, runs = args.dim, args.runs
     key = jax.random.key(args.seed)
-    box = (-5.12, 5.12)
-    strategies = {
-        "PGPE": jpgpe.PGPE(n, box, num_pairs=1, lr_mu=0.0125, lr_sigma=0.0125),
-        "SysMPGPE": jpgpe.SysMPGPE(n, box, num_components=10, num_pairs=1,
-                                   lr_mu=0.0125, lr_sigma=0.0125, lr_pi=0.00625),
-    }
+    strategies = {name: common.strategy(name, n) for name in ("PGPE", "SysMPGPE")}
     print(f"# step profile: {n}-D Rastrigin, {runs} vmapped runs, one pair per update, "
           f"scan of {updates} updates, {repeats} interleaved repeats (median)")
     print("#", common.describe_machine(), flush=True)
@@ -244,9 +249,10 @@ def main(argv=None):
                          "share_of_full_step": (net * updates / 1e6 / full) if full else None,
                          "iqr_us": 1e6 * st["iqr_s"] / updates, **meta[(a, pname)],
                          "all_s": st["all_s"]})
-    common.print_table(rows, ["strategy", "piece", "us_per_update", "net_us_per_update",
+    tables.print_table(rows, ["strategy", "piece", "us_per_update", "net_us_per_update",
                               "share_of_full_step", "iqr_us", "compile_s"],
-                       title="µs per update for all runs (net = minus the harness where it applies)")
+                       title="µs per update for all runs (net = minus the harness where it applies)",
+                       align="right")
     for sname in strategies:
         ops = meta.get((sname, "full step"), {}).get("hlo_body_ops")
         if ops:

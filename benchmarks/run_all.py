@@ -1,15 +1,16 @@
-"""Run every benchmark in this folder, one after another, each in its own process.
+"""Run every benchmark in this package, one after another, each in its own process.
 
-    python benchmarks/run_all.py --quick            # CI size; JSON into a temporary folder
-    python benchmarks/run_all.py --out DIR          # default sizes, JSON into DIR
-    python benchmarks/run_all.py --only evosax,paper_protocol
+    python -m benchmarks.run_all --quick            # CI size; JSON into a temporary folder
+    python -m benchmarks.run_all --out DIR          # default sizes, JSON into DIR
+    python -m benchmarks.run_all --only evosax,paper_protocol
 
 Without ``--out``, default-size runs write into ``benchmarks/results/`` (the committed
 ``<name>-<backend>.json`` files) and ``--quick`` runs into a fresh temporary folder, so a
-quick run never overwrites the full-size results. ``bench_pendulum.py`` runs too when it
-is present (its own output is a folder: ``<out>/pendulum``). ``bench_end_to_end.py`` (the
-whole paper reproduction: minutes with --quick, hours at paper size on a CPU) runs only
-when asked for, by ``--end-to-end`` or by naming it in ``--only``. Exits non-zero if a
+quick run never overwrites the full-size results. Each runs as ``python -m
+benchmarks.<module>`` from the repository root. ``bench_pendulum`` runs too when it is
+present (its own output is a folder: ``<out>/pendulum``). ``bench_end_to_end`` (the whole
+paper reproduction: minutes with --quick, hours at paper size on a CPU) runs only when
+asked for, by ``--end-to-end`` or by naming it in ``--only``. Exits non-zero if a
 benchmark failed; prints a summary of each one's exit status and wall time.
 """
 from __future__ import annotations
@@ -23,16 +24,17 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 
-#: (name, script, takes a JSON path (True) or a folder (False) as --out, extra arguments)
+#: (name, module in this package, takes a JSON path (True) or a folder (False) as --out,
+#: extra arguments)
 BENCHMARKS = [
-    ("paper_protocol", "bench_paper_protocol.py", True, []),
-    ("evosax", "bench_evosax.py", True, []),
-    ("large_batch", "bench_large_batch.py", True, []),
-    ("profile_step", "profile_step.py", True, []),
-    ("microbench", "microbench.py", True, ["all"]),
-    ("compare_versions", "compare_versions.py", True, []),
-    ("pendulum", "bench_pendulum.py", False, []),
-    ("end_to_end", "bench_end_to_end.py", True, []),
+    ("paper_protocol", "bench_paper_protocol", True, []),
+    ("evosax", "bench_evosax", True, []),
+    ("large_batch", "bench_large_batch", True, []),
+    ("profile_step", "profile_step", True, []),
+    ("microbench", "microbench", True, ["all"]),
+    ("compare_versions", "compare_versions", True, []),
+    ("pendulum", "bench_pendulum", False, []),
+    ("end_to_end", "bench_end_to_end", True, []),
 ]
 #: run only when asked for (--end-to-end, or named in --only): they take much longer
 OPT_IN = {"end_to_end"}
@@ -54,24 +56,22 @@ def main(argv=None) -> int:
         out = Path(tempfile.mkdtemp(prefix="jpgpe-bench-")) if args.quick else None
     only = set(args.only.split(",")) if args.only else None
     summary = []
-    for name, script, json_out, extra in BENCHMARKS:
+    for name, module, json_out, extra in BENCHMARKS:
         if only and name not in only:
             continue
         if name in OPT_IN and not (args.end_to_end or only):  # unless asked for
             continue
-        path = HERE / script
-        if not path.exists():
+        if not (HERE / f"{module}.py").exists():
             summary.append((name, "absent", 0.0))
             continue
-        cmd = [sys.executable, str(path), *extra] + (["--quick"] if args.quick else [])
-        if out is not None:
-            cmd += ["--out", str(out if json_out else out / name)]
-        elif not json_out:
-            pass  # the script's own default folder
+        cmd = [sys.executable, "-m", f"benchmarks.{module}", *extra]
+        cmd += ["--quick"] if args.quick else []
+        if out is not None:  # else each benchmark's own default
+            cmd += ["--out", str((out if json_out else out / name).resolve())]
         print(f"\n=== {name}: {' '.join(cmd[1:])}", flush=True)
         t0 = time.perf_counter()
         try:
-            rc = subprocess.run(cmd, timeout=args.timeout).returncode
+            rc = subprocess.run(cmd, timeout=args.timeout, cwd=HERE.parent).returncode
         except subprocess.TimeoutExpired:
             rc = "timeout"
         summary.append((name, rc, time.perf_counter() - t0))

@@ -1,8 +1,8 @@
 """Markdown tables from the benchmark JSON files (for docs/PERFORMANCE.md).
 
-    python benchmarks/summarize.py                       # benchmarks/results/*-cpu.json
-    python benchmarks/summarize.py --backend gpu
-    python benchmarks/summarize.py --dir /tmp/results --backend cpu
+    python -m benchmarks.summarize                       # benchmarks/results/*-cpu.json
+    python -m benchmarks.summarize --backend gpu
+    python -m benchmarks.summarize --dir /tmp/results --backend cpu
 
 Prints one section per result file found: the machine line and the main table.
 """

@@ -1,1 +1,3 @@
-"""Experiment scripts reproducing the figures of the Multimodal PGPE paper (one module per figure)."""
+"""The paper's experiments: ``figures`` (one module per figure), ``studies`` (one-off
+explorations), ``lib`` (shared helpers) and the tools ``reproduce``, ``sweep`` and
+``multihost``, all run from the repository root with ``python -m experiments.<module>``."""

@@ -16,8 +16,8 @@ another with those keys (tests/test_sharding.py checks this).
 
 On one machine, two processes (CPU; each may also fake several local devices):
 
-    python experiments/multihost.py --coordinator localhost:12355 --num-processes 2 --process-id 0 &
-    python experiments/multihost.py --coordinator localhost:12355 --num-processes 2 --process-id 1
+    python -m experiments.multihost --coordinator localhost:12355 --num-processes 2 --process-id 0 &
+    python -m experiments.multihost --coordinator localhost:12355 --num-processes 2 --process-id 1
 
 On a cluster, run one process per host with the coordinator at process 0's address; the
 three settings can also come from the environment (``JPGPE_COORDINATOR``,
@@ -34,17 +34,17 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import sys
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
-if str(ROOT) not in sys.path:
-    sys.path.append(str(ROOT))
+from jpgpe import presets
 
-from experiments.common import SHARD_CHOICES  # noqa: E402
+from experiments.lib.cli import SHARD_CHOICES
+from experiments.lib.records import RESULTS_ROOT
 
-STRATEGIES = ("PGPE", "SysMPGPE", "MPGPE", "ES")
+STRATEGIES = tuple(presets.ALGORITHMS)
+#: the ES population of --strategy ES
+ES_POPULATION = (15, 100)
 
 
 def parse_args(argv=None):
@@ -59,7 +59,9 @@ def parse_args(argv=None):
                    help="this process's index, 0 .. N-1 (env JPGPE_PROCESS_ID)")
     p.add_argument("--auto", action="store_true",
                    help="let jax.distributed.initialize() detect the cluster (SLURM, MPI, TPU)")
-    p.add_argument("--strategy", choices=STRATEGIES, default="SysMPGPE")
+    p.add_argument("--strategy", type=presets.algorithm_name, choices=STRATEGIES,
+                   default="SysMPGPE",
+                   help=f"one of {', '.join(STRATEGIES)} (any spelling); Fig. 2's step sizes")
     p.add_argument("--dim", type=int, default=200, help="Rastrigin dimensions (200)")
     p.add_argument("--runs", type=int, default=8, help="runs in all, over all processes (8)")
     p.add_argument("--evaluations", type=int, default=20_000, help="evaluations per run")
@@ -75,7 +77,7 @@ def parse_args(argv=None):
                         "'pairs' (every update's samples split over the devices) or 'none'")
     p.add_argument("--no-shard", dest="shard", action="store_const", const="none",
                    help="the same as --shard none")
-    p.add_argument("--out", type=Path, default=ROOT / "results" / "multihost")
+    p.add_argument("--out", type=Path, default=RESULTS_ROOT / "multihost")
     args = p.parse_args(argv)
     args.num_processes = int(args.num_processes or 1)
     args.process_id = int(args.process_id or 0)
@@ -102,24 +104,21 @@ def init_distributed(args) -> None:
 
 
 def make_strategy(args):
-    import jpgpe
-
-    box = (-5.12, 5.12)
-    n = args.dim
-    if args.strategy == "PGPE":
-        return jpgpe.PGPE(n, box, num_pairs=args.pairs, lr_mu=0.0125, lr_sigma=0.0125)
-    if args.strategy == "SysMPGPE":
-        return jpgpe.SysMPGPE(n, box, num_pairs=args.pairs, lr_mu=0.0125, lr_sigma=0.0125,
-                              lr_pi=0.00625)
-    if args.strategy == "MPGPE":
-        return jpgpe.MPGPE(n, box, lr_mu=0.025, lr_sigma=0.025, lr_pi=0.0125)
-    return jpgpe.ES(n, box, num_parents=15, num_offspring=100)
+    """``--strategy`` at Fig. 2's step sizes, n = ``--dim`` (``--pairs`` for PGPE and
+    SyS-MPGPE; MPGPE takes one sample per update, the ES its population (15, 100))."""
+    fig = presets.FIGURES["fig2"]
+    if args.strategy == "ES":
+        mu, lam = ES_POPULATION
+        return fig.strategy("ES", num_params=args.dim, num_parents=mu, num_offspring=lam)
+    pairs = 1 if args.strategy == "MPGPE" else args.pairs
+    return fig.strategy(args.strategy, num_params=args.dim, num_pairs=pairs)
 
 
 def block_of(process: int, num_processes: int, runs: int) -> range:
     """The runs process ``process`` does: an equal contiguous block."""
     if runs % num_processes:
-        raise ValueError(f"--runs ({runs}) must be divisible by the number of processes ({num_processes})")
+        raise ValueError(f"--runs ({runs}) must be divisible by the number of processes "
+                         f"({num_processes})")
     per = runs // num_processes
     return range(process * per, (process + 1) * per)
 

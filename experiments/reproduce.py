@@ -1,93 +1,67 @@
 """Run every figure of the paper (Figs. 2-6 Rastrigin, Figs. 7-8 pendulum) and print a table.
 
-    python experiments/reproduce.py --quick          # tiny versions, a few minutes on 2 cores
-    python experiments/reproduce.py                  # paper sizes (hours on a CPU; use a GPU)
-    python experiments/reproduce.py --only fig2,fig6 --runs 20
+    python -m experiments.reproduce --quick          # tiny versions, a few minutes on 2 cores
+    python -m experiments.reproduce                  # paper sizes (hours on a CPU; use a GPU)
+    python -m experiments.reproduce --only fig2,fig6 --runs 20
+    python -m experiments.reproduce --claims         # paper claim vs measured, from results/
 
-Each figure is the module ``experiments.fig<N>_*`` with a ``main(argv) -> dict`` function;
-its files go to ``<--out-root>/<experiment>/`` (default ``results/``, or
-``results/_scratch/`` with --quick, which git ignores). The pendulum figures are imported
-only if their modules exist and import (they need MuJoCo/MJX); otherwise they are reported
-as skipped. A figure that fails is reported and the others still run; the exit status is
-1 if any failed.
+Each figure is the module named in :data:`FIGURES`, with a ``main(argv) -> dict``
+function; its files go to ``<--out-root>/<experiment>/`` (default ``results/``, or
+``results/_scratch/`` with --quick, which git ignores), the experiment being the module's
+last name. A figure whose module does not import (the pendulum figures need MuJoCo/MJX) is
+reported as skipped. A figure that fails is reported and the others still run; the exit
+status is 1 if any failed.
 """
 from __future__ import annotations
 
 import argparse
 import importlib
+import json
 import sys
 import time
 import traceback
 from pathlib import Path
 
-if __package__ in (None, ""):
-    sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+from jpgpe import presets
 
-from experiments import common
+from experiments.lib import cli, records, tables
 
-FIGURES = ["fig2", "fig3", "fig4", "fig5", "fig6", "fig7", "fig8"]
-# Known module names first; any other experiments/fig<N>_*.py is found by globbing.
-KNOWN = {
-    "fig2": ["fig2_rastrigin_max"],
-    "fig3": ["fig3_rastrigin_min"],
-    "fig4": ["fig4_rastrigin_max_es"],
-    "fig5": ["fig5_meta_params"],
-    "fig6": ["fig6_dimensions"],
-    "fig7": ["fig7_pendulum"],
-    "fig8": ["fig8_pendulum_slice", "fig8_landscape"],
+#: figure -> the module that makes it
+FIGURES = {
+    "fig2": "experiments.figures.fig2_rastrigin_max",
+    "fig3": "experiments.figures.fig3_rastrigin_min",
+    "fig4": "experiments.figures.fig4_rastrigin_max_es",
+    "fig5": "experiments.figures.fig5_meta_params",
+    "fig6": "experiments.figures.fig6_dimensions",
+    "fig7": "experiments.figures.fig7_pendulum",
+    "fig8": "experiments.figures.fig8_pendulum_slice",
 }
-HELPERS = {"fig3_evosax_compare"}  # fig-prefixed modules that are not figures
+RASTRIGIN_FIGURES = ("fig2", "fig3", "fig4", "fig5", "fig6")
 
 
-def find_module(fig: str) -> str | None:
-    """The module name of a figure: a known name if its file exists, else the first glob."""
-    here = Path(__file__).resolve().parent
-    for name in KNOWN.get(fig, []):
-        if (here / f"{name}.py").exists():
-            return name
-    for path in sorted(here.glob(f"{fig}_*.py")):
-        if path.stem not in HELPERS:
-            return path.stem
-    return None
+def experiment_of(fig: str) -> str:
+    """The experiment (results folder) name of a figure: its module's last name."""
+    return FIGURES[fig].rsplit(".", 1)[1]
 
 
-def headline(fig: str, result: dict) -> str:
-    """A one-line measured result of a figure, for the final table."""
-    rows = result.get("rows") or []
-    parts = []
-    if fig in ("fig2", "fig4"):
-        for r in rows:
-            parts.append(f"{r.get('algorithm')}: {common._fmt(r.get('final_best'))} of max, "
-                         f"reached {r.get('reached', '-')}")
-    elif fig == "fig3":
-        for r in rows:
-            parts.append(f"{r.get('algorithm')}: final best {common._fmt(r.get('final_best'))}")
-    elif fig == "fig5":
-        ok = sum(1 for r in rows if str(r.get("reached", "0/")).split("/")[0] not in ("0", ""))
-        parts.append(f"{ok}/{len(rows)} settings with a run reaching the maximum")
-        reach = [r["reach_mean"] for r in rows if r.get("reach_mean")]
-        if reach:
-            parts.append(f"mean evaluations to reach {min(reach):.3g}..{max(reach):.3g}")
-    elif fig == "fig6":
-        for r in rows:
-            parts.append(f"n={r['dims']}: {r['reached']} reached, mean "
-                         f"{common._fmt(r.get('evals_mean'))} evals")
-        g = result.get("growth_per_10x_dims")
-        parts.append(f"growth {common._fmt(g)}x per 10x n")
-    else:
-        for r in rows[:4]:
-            keys = [k for k in r if isinstance(r[k], (int, float, str))][:4]
-            parts.append(", ".join(f"{k}={common._fmt(r[k])}" for k in keys))
-    return "; ".join(parts) if parts else "(no rows)"
+def _rates(name: str, fig: str) -> str:
+    r = presets.FIGURES[fig].rates[name]
+    return f"{r['lr_mu']:g}/{r['lr_pi']:g}"
+
+
+def _es_range() -> str:
+    (mu0, lam0), (mu1, lam1) = presets.ES_POPULATIONS[0], presets.ES_POPULATIONS[-1]
+    return f"({mu0},{lam0})..({mu1},{lam1})"
 
 
 PAPER_CLAIMS = {
-    "fig2": "200-D maximise, 0.0125/0.00625 (MPGPE 0.025/0.0125): SyS-MPGPE reaches a global "
-            "maximum in about 1.5e5 evaluations; PGPE converges to a suboptimal solution; MPGPE "
-            "is slow at the start and does not find a global maximum within the budget",
-    "fig3": "200-D minimise, 0.2/0.1, ES population searched in (6,36)..(600,3600): "
-            "SyS-MPGPE ~ PGPE, both better than ES",
-    "fig4": "200-D maximise, 0.2/0.1: SyS-MPGPE >> ES >~ PGPE",
+    "fig2": f"200-D maximise, {_rates('SysMPGPE', 'fig2')} (MPGPE {_rates('MPGPE', 'fig2')}): "
+            "SyS-MPGPE reaches a global maximum in about 1.5e5 evaluations; PGPE converges to "
+            "a suboptimal solution; MPGPE is slow at the start and does not find a global "
+            "maximum within the budget",
+    "fig3": f"200-D minimise, {_rates('SysMPGPE', 'fig3')}, ES population searched in "
+            f"{_es_range()}: SyS-MPGPE ~ PGPE, both better than ES",
+    "fig4": f"200-D maximise, {_rates('SysMPGPE', 'fig4')}: SyS-MPGPE >> ES >~ PGPE",
     "fig5": "200-D maximise, several meta-parameters: finding an optimum is robust to the "
             "choice, the time to converge varies substantially",
     "fig6": "20..2000-D maximise, meta-parameters halved per 10x n: evaluations to converge "
@@ -95,9 +69,33 @@ PAPER_CLAIMS = {
 }
 
 
-def _load(path: Path):
-    import json
-    return json.loads(path.read_text()) if path.exists() else None
+# --------------------------------------------------------------------------- tables
+
+
+def headline(fig: str, result: dict) -> str:
+    """A one-line measured result of a figure, for the final table."""
+    rows, fmt = result.get("rows") or [], tables.fmt
+    parts = []
+    if fig in ("fig2", "fig4"):
+        parts = [f"{r.get('algorithm')}: {fmt(r.get('final_best'))} of max, "
+                 f"reached {r.get('reached', '-')}" for r in rows]
+    elif fig == "fig3":
+        parts = [f"{r.get('algorithm')}: final best {fmt(r.get('final_best'))}" for r in rows]
+    elif fig == "fig5":
+        ok = sum(1 for r in rows if str(r.get("reached", "0/")).split("/")[0] not in ("0", ""))
+        parts.append(f"{ok}/{len(rows)} settings with a run reaching the maximum")
+        reach = [r["reach_mean"] for r in rows if r.get("reach_mean")]
+        if reach:
+            parts.append(f"mean evaluations to reach {min(reach):.3g}..{max(reach):.3g}")
+    elif fig == "fig6":
+        parts = [f"n={r['dims']}: {r['reached']} reached, mean "
+                 f"{fmt(r.get('evals_mean'))} evals" for r in rows]
+        parts.append(f"growth {fmt(result.get('growth_per_10x_dims'))}x per 10x n")
+    else:
+        for r in rows[:4]:
+            keys = [k for k in r if isinstance(r[k], (int, float, str))][:4]
+            parts.append(", ".join(f"{k}={fmt(r[k])}" for k in keys))
+    return "; ".join(parts) if parts else "(no rows)"
 
 
 def _machine(meta: dict) -> str:
@@ -106,116 +104,135 @@ def _machine(meta: dict) -> str:
     return f"{dev} (jax {meta.get('versions', {}).get('jax')}, {m.get('jax_backend')})"
 
 
+def _measured(fig: str, summ: dict) -> list[str]:
+    """The measured side of a figure's claims row, from its summary.json."""
+    rows, fmt = summ["rows"], tables.fmt
+    if fig in ("fig2", "fig4"):
+        parts = [f"{r['algorithm']}: best {r['final_best']:.4f} of max (centre "
+                 f"{r['final_center']:.4f}), reached {r['reached']}"
+                 + (f" at {r['reach_mean']:.3g} [{r['reach_min']:.3g}, {r['reach_max']:.3g}]"
+                    if r.get("reach_mean") else "") for r in rows]
+    elif fig == "fig3":
+        parts = [f"{r['algorithm']}: final best {r['final_best']:.4g} ± "
+                 f"{r['final_best_std']:.3g}, reached {r['reached']}" for r in rows]
+    elif fig == "fig5":
+        parts = [f"{r['lr_mu=lr_sigma']:g}/{r['lr_pi']:g}: {r['reached']}"
+                 + (f" at {r['reach_mean']:.3g}" if r.get("reach_mean") else
+                    f" (best {r['final_best']:.4f})") for r in rows]
+    else:
+        parts = [f"n={r['dims']}: {r['reached']} at {fmt(r['evals_mean'])} "
+                 f"[{fmt(r['evals_min'])}, {fmt(r['evals_max'])}]" for r in rows]
+        parts.append(f"growth per 10x n: {fmt(summ['growth_per_10x_dims']['fit_mean'])}x "
+                     "(fit of the means)")
+    if fig in ("fig3", "fig4") and summ.get("es_choice"):
+        mu, lam, recomb = summ["es_choice"]
+        parts.append(f"ES chosen: ({mu},{lam}) {recomb}")
+    return parts
+
+
 def claims_markdown(root: Path) -> str:
     """A markdown table, paper claim vs measured, from the summaries under ``root``."""
     lines = ["| figure | paper | measured (ours) | machine, command |", "|---|---|---|---|"]
-    for fig in ("fig2", "fig3", "fig4", "fig5", "fig6"):
-        name = find_module(fig)
-        summ = _load(root / name / "summary.json") if name else None
-        if summ is None:
+    for fig in RASTRIGIN_FIGURES:
+        path = root / experiment_of(fig) / "summary.json"
+        if not path.exists():
             lines.append(f"| {fig} | {PAPER_CLAIMS[fig]} | not run | |")
             continue
-        rows, meta = summ["rows"], summ["meta"]
-        if fig in ("fig2", "fig4"):
-            parts = [f"{r['algorithm']}: best {r['final_best']:.4f} of max (centre "
-                     f"{r['final_center']:.4f}), reached {r['reached']}"
-                     + (f" at {r['reach_mean']:.3g} [{r['reach_min']:.3g}, {r['reach_max']:.3g}]"
-                        if r.get("reach_mean") else "") for r in rows]
-        elif fig == "fig3":
-            parts = [f"{r['algorithm']}: final best {r['final_best']:.4g} ± "
-                     f"{r['final_best_std']:.3g}, reached {r['reached']}" for r in rows]
-        elif fig == "fig5":
-            parts = [f"{r['lr_mu=lr_sigma']:g}/{r['lr_pi']:g}: {r['reached']}"
-                     + (f" at {r['reach_mean']:.3g}" if r.get("reach_mean") else
-                        f" (best {r['final_best']:.4f})") for r in rows]
-        else:
-            g = summ["growth_per_10x_dims"]
-            parts = [f"n={r['dims']}: {r['reached']} at {common._fmt(r['evals_mean'])} "
-                     f"[{common._fmt(r['evals_min'])}, {common._fmt(r['evals_max'])}]"
-                     for r in rows]
-            parts.append(f"growth per 10x n: {common._fmt(g['fit_mean'])}x (fit of the means)")
-        if fig in ("fig3", "fig4") and summ.get("es_choice"):
-            parts.append(f"ES chosen: ({summ['es_choice'][0]},{summ['es_choice'][1]}) "
-                         f"{summ['es_choice'][2]}")
+        summ = json.loads(path.read_text())
+        meta, rows = summ["meta"], summ["rows"]
         runs = rows[0].get("runs") if rows else "?"
-        lines.append(f"| {fig} | {PAPER_CLAIMS[fig]} | " + "<br>".join(parts) +
-                     f" | {_machine(meta)}, {runs} runs; `{meta.get('command')}` |")
+        lines.append(f"| {fig} | {PAPER_CLAIMS[fig]} | " + "<br>".join(_measured(fig, summ))
+                     + f" | {_machine(meta)}, {runs} runs; `{meta.get('command')}` |")
     return "\n".join(lines)
 
 
-def main(argv=None) -> int:
+# --------------------------------------------------------------------------- running
+
+
+def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--quick", action="store_true", help="tiny versions of every figure")
-    p.add_argument("--only", default=None, help="comma-separated figures, e.g. fig2,fig6")
-    p.add_argument("--skip", default="", help="comma-separated figures to leave out")
+    p.add_argument("--only", type=figure_list, default=None,
+                   help=f"comma-separated figures, e.g. fig2,fig6 (of {','.join(FIGURES)})")
+    p.add_argument("--skip", type=figure_list, default=[],
+                   help="comma-separated figures to leave out")
     p.add_argument("--out-root", type=Path, default=None,
                    help="parent folder of the figures' outputs (default results/, or "
                         "results/_scratch/ with --quick)")
-    p.add_argument("--seed", type=common.nonnegative_int, default=0, help="PRNG seed")
-    p.add_argument("--runs", type=common.positive_int, default=None,
+    p.add_argument("--seed", type=cli.nonnegative_int, default=0, help="PRNG seed")
+    p.add_argument("--runs", type=cli.positive_int, default=None,
                    help="runs per algorithm for every figure (default: each figure's own)")
+    p.add_argument("--evaluations", type=cli.positive_int, default=None,
+                   help="evaluations per run for every figure (default: each figure's own)")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
     p.add_argument("--summary", type=Path, default=None, help="also write the table as JSON here")
     p.add_argument("--claims", action="store_true",
                    help="run nothing: print the claims table (markdown) from the results "
                         "under --out-root")
-    args = p.parse_args(argv)
+    return p
+
+
+def figure_list(text: str) -> list[str]:
+    """argparse type: comma-separated figure names out of :data:`FIGURES`."""
+    items = [t.strip().lower() for t in text.split(",") if t.strip()]
+    bad = [t for t in items if t not in FIGURES]
+    if bad or not items:
+        raise argparse.ArgumentTypeError(
+            f"unknown figure(s) {bad or text!r}; choose from {', '.join(FIGURES)}")
+    return items
+
+
+def figure_argv(args, out: Path) -> list[str]:
+    """The command line a figure gets from reproduce's options."""
+    argv = ["--seed", str(args.seed), "--out", str(out)]
+    argv += ["--quick"] if args.quick else []
+    argv += ["--runs", str(args.runs)] if args.runs else []
+    argv += ["--evaluations", str(args.evaluations)] if args.evaluations else []
+    argv += ["--no-progress"] if args.no_progress else []
+    return argv
+
+
+def run_figure(fig: str, args, root: Path) -> dict:
+    """Import and run one figure: its table row (status ok, failed or skipped)."""
+    module_name = FIGURES[fig]
+    try:
+        module = importlib.import_module(module_name)
+    except Exception as e:  # e.g. MuJoCo missing for the pendulum
+        return {"figure": fig, "status": "skipped", "wall_s": None,
+                "result": f"import failed: {type(e).__name__}: {e}"}
+    argv = figure_argv(args, root / experiment_of(fig))
+    print(f"\n######## {fig}: python -m {module_name} {' '.join(argv)}", flush=True)
+    t0 = time.perf_counter()
+    try:
+        status, text = "ok", headline(fig, module.main(argv) or {})
+    except SystemExit as e:  # argparse errors inside a figure
+        status, text = "failed", f"exit {e.code}"
+    except Exception as e:
+        traceback.print_exc()
+        status, text = "failed", f"{type(e).__name__}: {e}"
+    return {"figure": fig, "status": status, "wall_s": round(time.perf_counter() - t0, 1),
+            "result": text}
+
+
+def main(argv=None) -> int:
+    args = build_parser().parse_args(argv)
     if args.claims:
-        print(claims_markdown(args.out_root or common.RESULTS_ROOT))
+        print(claims_markdown(args.out_root or records.RESULTS_ROOT))
         return 0
-
-    def figs(text):
-        items = [t.strip().lower() for t in text.split(",") if t.strip()]
-        bad = [t for t in items if t not in FIGURES]
-        if bad:
-            p.error(f"unknown figure(s) {bad}; choose from {', '.join(FIGURES)}")
-        return items
-
-    selected = figs(args.only) if args.only else list(FIGURES)
-    selected = [f for f in selected if f not in set(figs(args.skip))]
-    root = args.out_root or (common.RESULTS_ROOT / "_scratch" if args.quick else common.RESULTS_ROOT)
-
-    table, failed = [], False
-    for fig in selected:
-        name = find_module(fig)
-        if name is None:
-            table.append({"figure": fig, "status": "skipped", "wall_s": None,
-                          "result": "no module experiments/" + fig + "_*.py"})
-            continue
-        try:
-            module = importlib.import_module(f"experiments.{name}")
-        except Exception as e:  # e.g. MuJoCo missing for the pendulum
-            table.append({"figure": fig, "status": "skipped", "wall_s": None,
-                          "result": f"import failed: {type(e).__name__}: {e}"})
-            continue
-        fig_argv = ["--seed", str(args.seed), "--out", str(root / name)]
-        fig_argv += ["--quick"] if args.quick else []
-        fig_argv += ["--runs", str(args.runs)] if args.runs else []
-        fig_argv += ["--no-progress"] if args.no_progress else []
-        print(f"\n######## {fig}: python -m experiments.{name} {' '.join(fig_argv)}", flush=True)
-        t0 = time.perf_counter()
-        try:
-            result = module.main(fig_argv) or {}
-            status, text = "ok", headline(fig, result)
-        except SystemExit as e:  # argparse errors inside a figure
-            status, text, failed = "failed", f"exit {e.code}", True
-        except Exception as e:
-            traceback.print_exc()
-            status, text, failed = "failed", f"{type(e).__name__}: {e}", True
-        table.append({"figure": fig, "status": status,
-                      "wall_s": round(time.perf_counter() - t0, 1), "result": text})
-
+    selected = [f for f in (args.only or FIGURES) if f not in set(args.skip)]
+    root = args.out_root or (records.RESULTS_ROOT / "_scratch" if args.quick
+                             else records.RESULTS_ROOT)
+    table = [run_figure(fig, args, root) for fig in selected]
     print("\n" + "=" * 80)
-    common.print_table(table, columns=["figure", "status", "wall_s", "result"],
+    tables.print_table(table, columns=["figure", "status", "wall_s", "result"],
                        title="reproduce: results" + (" (--quick: tiny sizes, not the paper's)"
                                                      if args.quick else ""))
     print(f"outputs under {root}/")
     if args.summary:
-        args.summary.parent.mkdir(parents=True, exist_ok=True)
-        common.write_json(args.summary, {"figures": table, "quick": args.quick,
-                                         "meta": common.metadata(None)})
-    return 1 if failed else 0
+        records.write_json(args.summary, {"figures": table, "quick": args.quick,
+                                          "meta": records.metadata(None)})
+    return 1 if any(row["status"] == "failed" for row in table) else 0
 
 
 if __name__ == "__main__":

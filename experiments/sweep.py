@@ -2,12 +2,12 @@
 
 The grid is the product of every option that takes a comma-separated list::
 
-    python experiments/sweep.py --algorithms SysMPGPE,PGPE --lr-mu 0.05,0.2 \\
+    python -m experiments.sweep --algorithms SysMPGPE,PGPE --lr-mu 0.05,0.2 \\
         --dims 20,200 --seeds 0,1,2 --runs 10 --evaluations 20000 \\
         --task rastrigin-max --out results/_scratch/sweep
-    python experiments/sweep.py --config experiments/sweep_configs/quick.json
-    python experiments/sweep.py ... --resume        # continue an interrupted sweep
-    python experiments/sweep.py --quick             # a tiny sweep, seconds
+    python -m experiments.sweep --config experiments/sweep_configs/quick.json
+    python -m experiments.sweep ... --resume        # continue an interrupted sweep
+    python -m experiments.sweep --quick             # a tiny sweep, seconds
 
 Grouping. Settings that share array shapes (same algorithm and dimension) form one *group*
 and run as ONE ``jpgpe.optimize`` call: the numeric meta-parameters (α_μ, α_σ, α_π, the
@@ -32,7 +32,7 @@ Files in ``--out``:
   group runs; ``--resume`` continues from it (bit-identical to an uninterrupted sweep).
   A checkpoint that is corrupt or belongs to other settings stops the sweep with an error.
 - ``settings/<setting>.{npz,csv,json}``: per setting (all its seeds x runs), the files of
-  ``experiments.common.save_run``.
+  ``experiments.lib.runs.save_run``.
 - ``summary.csv`` / ``summary.json``: one row per setting; ``sweep.png``: quality curves.
 
 Quality is ``jpgpe.tasks.rastrigin.fraction_of_optimum`` (1 = the global optimum of the
@@ -52,14 +52,15 @@ import time
 import zlib
 from pathlib import Path
 
-if __package__ in (None, ""):
-    sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+import numpy as np
 
-import numpy as np  # noqa: E402
+from jpgpe import presets
 
-from experiments import common  # noqa: E402
+from experiments.lib import cli, plots, records, tables
+from experiments.lib.runs import save_run
 
 EXPERIMENT = "sweep"
+#: the algorithms with learning rates to sweep (canonical names, jpgpe.presets)
 ALGORITHMS = ("SysMPGPE", "PGPE", "MPGPE")
 TASKS = ("rastrigin-max", "rastrigin-min")
 # meta-parameters each algorithm uses (PGPE has no mixture weights, hence no α_π)
@@ -67,9 +68,10 @@ SWEPT = {"SysMPGPE": ("lr_mu", "lr_sigma", "lr_pi", "baseline_decay"),
          "MPGPE": ("lr_mu", "lr_sigma", "lr_pi", "baseline_decay"),
          "PGPE": ("lr_mu", "lr_sigma", "baseline_decay")}
 HP_NAMES = ("lr_mu", "lr_sigma", "lr_pi", "baseline_decay")
-DEFAULTS = dict(algorithms="SysMPGPE,PGPE", lr_mu="0.2", lr_sigma=None, lr_pi=None,
-                baseline_decay="0.9", dims="20", seeds="0", task="rastrigin-max",
-                components=10, pairs=1, checkpoint_every=10)
+DEFAULTS = dict(algorithms="SysMPGPE,PGPE", lr_mu=f"{presets.STANDARD_RATES['lr_mu']:g}",
+                lr_sigma=None, lr_pi=None, baseline_decay="0.9", dims="20", seeds="0",
+                task="rastrigin-max", components=presets.NUM_COMPONENTS, pairs=1,
+                checkpoint_every=10)
 QUICK = dict(runs=2, evaluations=2000, log_points=20, dims="10", seeds="0,1",
              lr_mu="0.05,0.2")
 # keys a --config file may hold (dashes or underscores), and the parser's dest they set
@@ -145,21 +147,23 @@ def _one_int(value, what, *, minimum):
 
 
 def _algorithms(value):
-    names = {a.lower().replace("-", "").replace("_", ""): a for a in ALGORITHMS}
     out = []
     for t in _items(value, "--algorithms"):
-        key = t.lower().replace("-", "").replace("_", "")
-        if key not in names:
-            hint = " (the ES has no learning rates to sweep: see fig3_rastrigin_min.py)" \
-                if key == "es" else ""
+        try:
+            name = presets.algorithm_name(t)
+        except ValueError:
+            name = None
+        if name not in ALGORITHMS:
+            hint = (" (the ES has no learning rates to sweep: see "
+                    "experiments.figures.fig3_rastrigin_min)" if name == "ES" else "")
             raise SweepError(f"--algorithms: unknown {t!r}; choose from "
                              f"{', '.join(ALGORITHMS)}{hint}")
-        out.append(names[key])
+        out.append(name)
     return _unique(out, "--algorithms")
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = common.make_parser(EXPERIMENT, __doc__, runs=10, evaluations=20_000)
+    p = cli.make_parser(EXPERIMENT, __doc__, module=__spec__.name, runs=10, evaluations=20_000)
     lists = p.add_argument_group("the grid (comma-separated lists)")
     lists.add_argument("--algorithms", default=None,
                        help=f"any of {','.join(ALGORITHMS)} (default {DEFAULTS['algorithms']})")
@@ -235,7 +239,7 @@ def resolve(argv=None):
     config = _load_config(raw.config) if raw.config is not None else {}
     fill = {**DEFAULTS, "seed": 0, **(QUICK if raw.quick else {}),
             **{k: v for k, v in config.items() if k not in given}}
-    args = common.parse_args(parser, argv, defaults=fill)
+    args = cli.parse_args(parser, argv, defaults=fill)
     spec = {
         "task": _task(args.task),
         "algorithms": _algorithms(args.algorithms),
@@ -309,17 +313,10 @@ def groups_of(spec: dict) -> list[dict]:
 
 
 def make_strategy(algorithm: str, dims: int, spec: dict):
-    import jpgpe
-    from jpgpe.tasks import rastrigin as ras
-
-    box = (-ras.BOUND, ras.BOUND)
-    if algorithm == "SysMPGPE":
-        return jpgpe.SysMPGPE(dims, box, num_components=spec["components"],
-                              num_pairs=spec["pairs"])
-    if algorithm == "MPGPE":
-        return jpgpe.MPGPE(dims, box, num_components=spec["components"],
-                           num_samples=spec["pairs"])
-    return jpgpe.PGPE(dims, box, num_pairs=spec["pairs"], sampling="symmetric")
+    """A group's strategy (its step sizes are per-run hyperparameters, set elsewhere)."""
+    mixture = {} if algorithm == "PGPE" else {"num_components": spec["components"]}
+    return presets.build(algorithm, dims, presets.RASTRIGIN_INTERVAL, num_pairs=spec["pairs"],
+                         **mixture)
 
 
 def run_axis_hyperparams(strategy, settings, num_seeds, runs):
@@ -424,7 +421,7 @@ def run_group(group: dict, spec: dict, paths: dict, *, resume: bool, progress: b
     np.savez_compressed(tmp, **arrays)
     tmp.replace(paths["npz"])
     total = float(arrays["evaluations"][-1]) * num_runs
-    common.write_json(paths["json"], {"spec": group["spec"], "strategy": repr(strategy),
+    records.write_json(paths["json"], {"spec": group["spec"], "strategy": repr(strategy),
                                       "population_size": strategy.population_size,
                                       "num_runs": num_runs, "wall_s": round(wall, 3),
                                       "evaluations_per_s": total / max(wall, 1e-9),
@@ -452,7 +449,7 @@ def summarize_group(out: Path, group: dict, spec: dict, meta: dict) -> tuple[lis
         sub = {"evaluations": data["evaluations"],
                **{k: data[k][idx] for k in CURVE_KEYS + ("best_reward", "num_nonfinite")}}
         name = setting_name(group["algorithm"], n, s)
-        summary = common.save_run(out / "settings", name, sub, meta, threshold=threshold,
+        summary = save_run(out / "settings", name, sub, meta, threshold=threshold,
                                   maximize=maximize, extra={"algorithm": group["algorithm"],
                                                             "dims": n, **s})
         quality = {k: np.asarray(ras.fraction_of_optimum(sub[k], n, maximize))
@@ -503,12 +500,12 @@ def write_summary(out: Path, rows: list, curves: dict, spec: dict, meta: dict,
         key = f"{r['algorithm']} n={r['dims']}"
         if key not in best or r["best_quality_mean"] > best[key]["best_quality_mean"]:
             best[key] = r
-    common.write_json(out / "summary.json", {"rows": rows, "best_per_group": best,
+    records.write_json(out / "summary.json", {"rows": rows, "best_per_group": best,
                                              "spec": spec, "meta": meta})
     ranked = sorted(zip(rows, curves), key=lambda rc: -rc[0]["best_quality_mean"])
     shown = {label: curves[label] for _, label in ranked[:max_plotted]}
     more = f" (best {max_plotted} of {len(rows)} settings)" if len(rows) > max_plotted else ""
-    common.plot_curves(out / "sweep.png", shown, keys=("center_reward", "best_so_far"),
+    plots.plot_curves(out / "sweep.png", shown, keys=("center_reward", "best_so_far"),
                        ylabel="quality (1 = optimum)", hline=1.0,
                        title=f"sweep {spec['task']}{more}")
 
@@ -523,13 +520,13 @@ def main(argv=None) -> dict:
         args, spec = resolve(argv)
         return _run(args, spec)
     except SweepError as err:
-        print(f"sweep.py: error: {err}", file=sys.stderr, flush=True)
+        print(f"sweep: error: {err}", file=sys.stderr, flush=True)
         raise SystemExit(2) from None
 
 
 def _run(args, spec) -> dict:
     out = Path(args.out)
-    progress = common.progress_enabled(args)
+    progress = cli.progress_enabled(args)
     groups = groups_of(spec)
     # validate every group's size before running anything
     for g in groups:
@@ -541,8 +538,8 @@ def _run(args, spec) -> dict:
     # on --resume, check every finished group against this sweep before running anything
     finished = {g["name"]: bool(args.resume and _finished(_paths(out, g["name"]), g))
                 for g in groups}
-    common.write_json(out / "sweep_config.json", spec)
-    meta = common.metadata(args, task=spec["task"], spec=spec)
+    records.write_json(out / "sweep_config.json", spec)
+    meta = records.metadata(args, task=spec["task"], spec=spec)
     num_settings = sum(len(g["settings"]) for g in groups)
     if progress:
         print(f"[sweep] {len(groups)} groups, {num_settings} settings x {len(spec['seeds'])} "
@@ -563,12 +560,12 @@ def _run(args, spec) -> dict:
                       f"settings, {num_runs} vmapped runs"
                       + (" (resuming from checkpoint)" if resuming else ""), flush=True)
             run_group(g, spec, paths, resume=args.resume, progress=progress,
-                      shard=common.shard_layout(args))
+                      shard=cli.shard_layout(args))
         r, c = summarize_group(out, g, spec, meta)
         rows += r
         curves.update(c)
     write_summary(out, rows, curves, spec, meta)
-    common.print_table([{k: r[k] for k in TABLE} for r in rows],
+    tables.print_table([{k: r[k] for k in TABLE} for r in rows],
                        title=f"sweep: {spec['task']}, quality = fraction of the optimum "
                              f"(1 = optimum), reached = runs within 0.1% of it")
     return {"experiment": EXPERIMENT, "out": str(out), "rows": rows}

@@ -90,22 +90,6 @@ class BaselineAsk(NamedTuple):
     components: Array
 
 
-class SymmetricAsk(NamedTuple):
-    """What ``tell`` needs from a symmetric ``ask``: ``(P, n)`` perturbations, the chosen
-    components, and those components' π, μ, σ (a :class:`Mixture` of ``(P, n)`` leaves)."""
-
-    perturbations: Array
-    components: Array
-    chosen: Mixture
-
-
-class BaselineAsk(NamedTuple):
-    """What ``tell`` needs from a baseline ``ask``: ``(S, n)`` samples and components."""
-
-    samples: Array
-    components: Array
-
-
 class MixturePGPE(Strategy):
     """PGPE with an independent mixture of Gaussians per parameter (the shared engine).
 
@@ -186,11 +170,6 @@ class MixturePGPE(Strategy):
         )
         self.check_hyperparams(hp)
         self._default_hyperparams = hp
-
-    @property
-    def _draws(self) -> int:
-        """Component draws per update: pairs (symmetric) or samples (baseline)."""
-        return self.num_pairs if self.sampling == "symmetric" else self.num_samples
 
     def _check_hyperparam_values(self, hp: MixtureHyperparams) -> None:
         validation.positive("lr_mu", hp.lr_mu)

@@ -1,7 +1,8 @@
-"""The benchmark scripts still run (tiny sizes), and the alternatives they time compute the
-same thing."""
+"""The benchmarks still run (tiny sizes, ``python -m benchmarks.<name>``), write what the
+committed JSON files hold, and the alternatives they time compute the same thing."""
 
 import json
+import math
 import subprocess
 import sys
 from pathlib import Path
@@ -10,10 +11,30 @@ import jax
 import numpy as np
 import pytest
 
-ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT / "benchmarks"))
+from benchmarks import bench_paper_protocol, common, microbench
+from jpgpe.tasks.rastrigin import rastrigin
 
-import microbench  # noqa: E402
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def _bench(tmp_path, module, *argv):
+    """Run ``python -m benchmarks.<module> ... --out tmp/out.json``; its JSON."""
+    out = tmp_path / "out.json"
+    proc = subprocess.run([sys.executable, "-m", f"benchmarks.{module}", *argv, "--out", str(out)],
+                          cwd=ROOT, capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-4000:]
+    data = json.loads(out.read_text())
+    assert data["benchmark"]
+    machine = data["machine"]
+    assert machine["backend"] == jax.default_backend() and machine["cpu_model"]
+    assert machine["cpu_usable"] >= 1 and machine["versions"]["jax"] == jax.__version__
+    return data
+
+
+def _finite_ratio(r):
+    assert set(r) == {"median", "q1", "q3"}
+    assert all(math.isfinite(v) and v > 0 for v in r.values())
+    assert r["q1"] <= r["median"] <= r["q3"]
 
 
 def test_accumulation_formulations_agree_with_a_loop():
@@ -27,15 +48,92 @@ def test_accumulation_formulations_agree_with_a_loop():
         np.testing.assert_allclose(np.asarray(fn(c, g)), want, rtol=1e-5, atol=1e-5, err_msg=name)
 
 
-@pytest.mark.parametrize("argv", [
-    ["microbench.py", "cos", "--quick", "--updates", "8", "--repeats", "1"],
-    ["bench_large_batch.py", "--quick", "--pairs", "10", "--dims", "20", "--repeats", "1"],
-])
-def test_benchmark_writes_positive_timings(tmp_path, argv):
-    out = tmp_path / "out.json"
-    subprocess.run([sys.executable, str(ROOT / "benchmarks" / argv[0]), *argv[1:], "--out", str(out)],
-                   check=True, cwd=ROOT, capture_output=True, timeout=600)
-    data = json.loads(out.read_text())
-    rows = data["rows"] if "rows" in data else [r for rs in data["results"].values() for r in rs]
-    assert rows and all(r["us_per_update"] > 0 for r in rows)
-    assert data["machine"]["backend"] == "cpu"
+def test_write_and_gather_variants_give_the_library_update():
+    """microbench write: the scatter write and each gather change the program, not the maths."""
+    from jpgpe import tuning
+
+    forms = dict(tuning.TAKE_COMPONENTS)
+    s = common.strategy("SysMPGPE", 12, rates="standard")
+    states, keys = common.init_states(s, jax.random.key(2), 3)
+    want = jax.jit(common.bare_runs(s, rastrigin, 10))(states, keys)
+    for form, strategy in (("gather", microbench.scatter_write(s)), ("one_hot", s)):
+        def run(states, keys, strategy=strategy, form=form):
+            with microbench.take_components_as(form):
+                return common.bare_runs(strategy, rastrigin, 10)(states, keys)
+        lowered = jax.jit(run).lower(states, keys)
+        assert ("gather" in lowered.as_text()) == (form == "gather")
+        assert ("scatter" in lowered.as_text()) == (strategy is not s)
+        got = lowered.compile()(states, keys)
+        for a, b in zip(jax.tree.leaves(got.mixture), jax.tree.leaves(want.mixture)):
+            np.testing.assert_allclose(a, b, rtol=1e-5, atol=1e-6, err_msg=form)
+    assert tuning.TAKE_COMPONENTS == forms  # restored
+
+
+def test_scan_and_chunk_loops_do_the_same_updates():
+    """bench_paper_protocol times the bare loop and optimize's chunk on the same updates."""
+    s = common.strategy("SysMPGPE", 6)
+    key = jax.random.key(4)
+    scan, scan_args = bench_paper_protocol.compiled_loop("scan", s, rastrigin, 7, 2, key)
+    chunk, chunk_args = bench_paper_protocol.compiled_loop("chunk", s, rastrigin, 7, 2, key)
+    by_scan = jax.jit(scan)(*scan_args)
+    carry, (means, center_values) = jax.jit(chunk)(*chunk_args)
+    for a, b in zip(jax.tree.leaves(by_scan), jax.tree.leaves(carry.state)):
+        np.testing.assert_array_equal(a, b)
+    assert means.shape == center_values.shape == (2,)
+
+
+def test_strategies_take_the_presets():
+    from jpgpe import presets
+
+    s = common.strategy("SysMPGPE", 5)
+    assert s.num_components == presets.NUM_COMPONENTS and s.num_pairs == 1
+    assert s.init_interval == presets.RASTRIGIN_INTERVAL
+    hp = s.default_hyperparams()
+    assert (hp.lr_mu, hp.lr_sigma, hp.lr_pi) == tuple(presets.FIG2_RATES.values())
+    assert common.strategy("MPGPE", 5).default_hyperparams().lr_mu == presets.FIG2_MPGPE_RATES["lr_mu"]
+    assert common.strategy("PGPE", 5, rates="standard", num_pairs=3).population_size == 6
+
+
+def test_microbench_and_large_batch_write_positive_timings(tmp_path):
+    data = _bench(tmp_path, "microbench", "cos", "--quick", "--updates", "8", "--repeats", "1")
+    rows = data["results"]["cos"]
+    assert len(rows) == 3 and all(r["us_per_update"] > 0 for r in rows)
+    data = _bench(tmp_path, "bench_large_batch", "--quick", "--pairs", "10", "--dims", "20",
+                  "--repeats", "1", "--work", "1e4", "--copy-elements", str(1 << 16))
+    assert {r["strategy"] for r in data["rows"]} == {"PGPE", "SysMPGPE"}
+    for r in data["rows"]:
+        assert r["us_per_update"] > 0 and math.isfinite(r["fraction_of_draw_rate"])
+    assert data["copy_bandwidth"]["GB_per_s"] > 0
+
+
+def test_paper_protocol_chunk(tmp_path):
+    data = _bench(tmp_path, "bench_paper_protocol", "--quick", "--loops", "chunk",
+                  "--evals", "8", "--runs", "2", "--dim", "10", "--repeats", "1",
+                  "--strategies", "PGPE,SysMPGPE")
+    rows = {r["strategy"]: r for r in data["rows"]}
+    assert set(rows) == {"PGPE", "SysMPGPE"} and {r["loop"] for r in data["rows"]} == {"chunk"}
+    for r in rows.values():
+        assert r["updates"] == 4 and r["compile_s"] > 0 and r["median_s"] > 0
+        assert math.isfinite(r["vs_PGPE"]) and r["vs_PGPE"] > 0
+    assert rows["PGPE"]["vs_PGPE"] == 1.0
+
+
+def test_compare_versions_against_head(tmp_path):
+    from jpgpe import presets
+
+    if subprocess.run(["git", "-C", str(ROOT), "rev-parse", "HEAD"],
+                      capture_output=True).returncode != 0:
+        pytest.skip("no git history")
+    data = _bench(tmp_path, "compare_versions", "--base", "HEAD", "--quick", "--no-evosax",
+                  "--strategies", "PGPE", "--updates", "8", "--runs", "2", "--dim", "10",
+                  "--repeats", "2")
+    _finite_ratio(data["ratios"]["PGPE: new / base"])
+    assert {r["variant"] for r in data["rows"]} == {"PGPE new", f"PGPE base {data['config']['base_commit']}"}
+    assert data["config"]["rates"] == dict(presets.FIG2_RATES)
+
+
+def test_run_all_names_modules_that_exist():
+    from benchmarks import run_all
+
+    for name, module, _, _ in run_all.BENCHMARKS:
+        assert (ROOT / "benchmarks" / f"{module}.py").exists(), name

@@ -1,12 +1,12 @@
-"""Every command-line script in experiments/ answers --help (exit 0, the shared options listed).
+"""Every command-line module of experiments/ answers ``python -m <module> --help``.
 
-Scripts are discovered by glob: an ``experiments/*.py`` file with a ``main`` function, an
-``if __name__ == "__main__":`` block and an argparse parser (its own, ``common.make_parser``
-or another experiments module's); helper modules (``common.py``, ``__init__.py``,
-``fig3_evosax_compare.py``) and scripts that read ``sys.argv`` by hand are skipped. Scripts built on
-``experiments.common.make_parser`` must list --quick, --seed and --out. The --help calls
-run in parallel subprocesses, both as ``python experiments/X.py`` and ``python -m
-experiments.X``, from a directory other than the repository (so no path is assumed).
+Modules are discovered by walking experiments/: a module with a ``main`` function and an
+``if __name__ == "__main__":`` block is a command (``experiments/lib/`` and the private
+``_*.py`` helpers are not). Commands built on the shared parser
+(``experiments.lib.cli.make_parser``/``figure_parser``, directly or through
+``experiments.figures._rastrigin_es``) must list --quick, --seed and --out. The --help
+calls run in parallel subprocesses from the repository root, the working directory every
+command assumes.
 """
 import re
 import subprocess
@@ -19,101 +19,69 @@ REPO = Path(__file__).resolve().parent.parent
 EXPERIMENTS = REPO / "experiments"
 
 
-def _is_script(path: Path) -> bool:
+def _module_name(path: Path) -> str:
+    return ".".join(path.relative_to(REPO).with_suffix("").parts)
+
+
+def _is_command(path: Path) -> bool:
     text = path.read_text()
     return bool(re.search(r"^def main\(", text, re.M)) and "__main__" in text
 
 
-def _uses_argparse(path: Path, seen=None) -> bool:
-    """argparse directly, through common.make_parser, or through another experiments module."""
-    text = path.read_text()
-    if "argparse" in text or "make_parser(" in text:
-        return True
-    seen = set() if seen is None else seen
-    for mod in re.findall(r"^from experiments\.(\w+) import", text, re.M):
-        dep = EXPERIMENTS / f"{mod}.py"
-        if mod not in seen and mod != "common" and dep.exists():
-            seen.add(mod)
-            if _uses_argparse(dep, seen):
-                return True
-    return False
+COMMANDS = sorted(_module_name(p) for p in EXPERIMENTS.rglob("*.py")
+                  if "lib" not in p.relative_to(EXPERIMENTS).parts
+                  and not p.name.startswith("_") and _is_command(p))
 
 
-SCRIPTS = sorted(p for p in EXPERIMENTS.glob("*.py") if _is_script(p) and _uses_argparse(p))
-# scripts with a main but no argument parser (positional sys.argv): no --help to test
-NO_PARSER = sorted(p.stem for p in EXPERIMENTS.glob("*.py")
-                   if _is_script(p) and not _uses_argparse(p))
-
-
-def _uses_common_parser(path: Path, seen=None) -> bool:
-    """Whether the script's parser comes from common.make_parser (directly or via a module)."""
-    text = path.read_text()
-    if "make_parser(" in text:
-        return True
-    seen = seen or set()
-    for mod in re.findall(r"^from experiments\.(\w+) import", text, re.M):
-        dep = EXPERIMENTS / f"{mod}.py"
-        if dep.exists() and mod not in seen and mod != "common":
-            seen.add(mod)
-            if _uses_common_parser(dep, seen):
-                return True
-    return False
+def _uses_shared_parser(module: str) -> bool:
+    text = (REPO / Path(*module.split("."))).with_suffix(".py").read_text()
+    return bool(re.search(r"cli\.(make_parser|figure_parser)\(|_rastrigin_es\.run\(", text))
 
 
 @pytest.fixture(scope="module")
-def helps(tmp_path_factory):
-    """``--help`` output of every script, run both ways, all subprocesses at once."""
-    cwd = tmp_path_factory.mktemp("cwd")
-    env_path = {"PYTHONPATH": str(REPO)}
-    import os
-
-    env = {**os.environ, **env_path}
-    procs = {}
-    for path in SCRIPTS:
-        procs[(path.stem, "path")] = subprocess.Popen(
-            [sys.executable, str(path), "--help"], cwd=cwd, stdout=subprocess.PIPE,
-            stderr=subprocess.PIPE, text=True)
-        procs[(path.stem, "module")] = subprocess.Popen(
-            [sys.executable, "-m", f"experiments.{path.stem}", "--help"], cwd=cwd, env=env,
-            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+def helps():
+    """``--help`` output of every command, all subprocesses at once."""
+    procs = {m: subprocess.Popen([sys.executable, "-m", m, "--help"], cwd=REPO,
+                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+             for m in COMMANDS}
     out = {}
-    for key, p in procs.items():
+    for module, p in procs.items():
         stdout, stderr = p.communicate(timeout=300)
-        out[key] = (p.returncode, stdout, stderr)
+        out[module] = (p.returncode, stdout, stderr)
     return out
 
 
-def test_scripts_found():
-    names = {p.stem for p in SCRIPTS}
-    assert {"reproduce", "sweep", "fig2_rastrigin_max"} <= names
-    assert not names & {"common", "__init__", "fig3_evosax_compare"}
-    if NO_PARSER:
-        import warnings
-        warnings.warn(f"experiments scripts without --help (no argparse): {', '.join(NO_PARSER)}")
+def test_commands_found():
+    assert {"experiments.reproduce", "experiments.sweep", "experiments.multihost",
+            "experiments.figures.fig2_rastrigin_max", "experiments.figures.fig8_pendulum_slice",
+            "experiments.studies.pendulum_swingup"} <= set(COMMANDS)
+    assert not [m for m in COMMANDS if ".lib" in m or "._" in m]
+    figures = [m for m in COMMANDS if m.startswith("experiments.figures.")]
+    assert len(figures) == 7 and all(_uses_shared_parser(m) for m in figures)
 
 
-@pytest.mark.parametrize("how", ["path", "module"])
-@pytest.mark.parametrize("script", [p.stem for p in SCRIPTS])
-def test_help(helps, script, how):
-    code, stdout, stderr = helps[(script, how)]
-    assert code == 0, f"{script} --help ({how}) exited {code}:\n{stderr[-3000:]}"
+@pytest.mark.parametrize("module", COMMANDS)
+def test_help(helps, module):
+    code, stdout, stderr = helps[module]
+    assert code == 0, f"python -m {module} --help exited {code}:\n{stderr[-3000:]}"
     assert stdout.lstrip().startswith("usage:"), stdout[:500]
     assert "Traceback" not in stderr
     assert "-h, --help" in stdout
-    if _uses_common_parser(EXPERIMENTS / f"{script}.py"):
+    if _uses_shared_parser(module):
         for option in ("--quick", "--seed", "--out"):
-            assert option in stdout, f"{script} --help does not mention {option}"
+            assert option in stdout, f"{module} --help does not mention {option}"
 
 
-def test_reproduce_help_lists_figures(helps):
-    code, stdout, _ = helps[("reproduce", "module")]
+def test_reproduce_help_lists_its_options(helps):
+    code, stdout, _ = helps["experiments.reproduce"]
     assert code == 0
-    for option in ("--quick", "--only", "--seed", "--out-root"):
-        assert option in stdout
+    for option in ("--quick", "--only", "--skip", "--seed", "--runs", "--evaluations",
+                   "--out-root", "--no-progress", "--summary", "--claims"):
+        assert option in stdout, option
 
 
 def test_sweep_help_lists_grid_options(helps):
-    code, stdout, _ = helps[("sweep", "path")]
+    code, stdout, _ = helps["experiments.sweep"]
     assert code == 0
     for option in ("--algorithms", "--lr-mu", "--lr-sigma", "--lr-pi", "--dims", "--seeds",
                    "--runs", "--evaluations", "--task", "--config", "--resume", "--seed",
@@ -122,6 +90,15 @@ def test_sweep_help_lists_grid_options(helps):
 
 
 def test_unknown_option_is_an_error():
-    r = subprocess.run([sys.executable, str(EXPERIMENTS / "sweep.py"), "--no-such-option"],
-                       capture_output=True, text=True, timeout=120)
+    r = subprocess.run([sys.executable, "-m", "experiments.sweep", "--no-such-option"],
+                       cwd=REPO, capture_output=True, text=True, timeout=120)
     assert r.returncode == 2 and "unrecognized arguments: --no-such-option" in r.stderr
+
+
+def test_bad_algorithm_names_a_clear_error():
+    r = subprocess.run([sys.executable, "-m", "experiments.figures.fig2_rastrigin_max",
+                        "--algorithms", "SyS-MPGPE,CMA"], cwd=REPO, capture_output=True,
+                       text=True, timeout=120)
+    assert r.returncode == 2
+    assert "argument --algorithms: unknown algorithm 'CMA'; choose from SysMPGPE, PGPE, MPGPE" \
+        in r.stderr

@@ -1,10 +1,15 @@
-"""The Rastrigin figure scripts (Figs. 2-6) and reproduce.py: --quick runs into a tmp dir.
+"""The Rastrigin figures (Figs. 2-6) and experiments.reproduce: --quick runs into a tmp dir.
 
-Each script runs in-process with tiny sizes; the test reads back what it wrote and checks
-shapes, finite values and run counts, and that the PNGs are PNGs. One small statistical
-check: SyS-MPGPE ahead of PGPE when maximising a 20-D Rastrigin.
+Each figure runs in-process with tiny sizes; the test reads back what it wrote and checks
+shapes, finite values and run counts, the manifest, and that the PNGs are PNGs. Also: the
+figures take the paper's settings from jpgpe.presets, reproduce's figure table names exactly
+the modules in experiments/figures/, and nothing under experiments/, tests/ or notebooks/
+edits sys.path. One small statistical check: SyS-MPGPE ahead of PGPE when maximising a 20-D
+Rastrigin.
 """
+import importlib
 import json
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -12,7 +17,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from experiments import common
+from jpgpe import presets
+
+from experiments.lib import runs
 
 REPO = Path(__file__).resolve().parent.parent
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
@@ -30,19 +37,19 @@ def _check_png(path: Path):
     assert data[:8] == PNG_MAGIC and len(data) > 1000 and data[12:16] == b"IHDR"
 
 
-def _check_run(out: Path, name: str, runs: int, *, max_points: int = 300):
-    got = common.load_run(out, name)
+def _check_run(out: Path, name: str, num_runs: int, *, max_points: int = 300):
+    got = runs.load_run(out, name)
     c, s = got["curves"], got["summary"]
     L = c["evaluations"].shape[0]
     assert 2 <= L <= max_points
     assert np.all(np.diff(c["evaluations"]) > 0)
     for key in ("best_so_far", "center_reward", "mean_reward"):
-        assert c[key].shape == (runs, L), (name, key, c[key].shape)
+        assert c[key].shape == (num_runs, L), (name, key, c[key].shape)
         assert np.all(np.isfinite(c[key]))
-    assert c["best_reward"].shape == (runs,)
-    assert s["runs"] == runs and s["name"] == name
+    assert c["best_reward"].shape == (num_runs,)
+    assert s["runs"] == num_runs and s["name"] == name
     assert s["meta"]["versions"]["jax"] and s["meta"]["machine"]["jax_backend"]
-    assert s["meta"]["command"].startswith("python -m experiments.")
+    assert s["meta"]["command"].startswith("python -m experiments.figures.")
     csv = np.loadtxt(out / f"{name}.csv", delimiter=",", skiprows=1, ndmin=2)
     assert csv.shape == (L, 13)
     np.testing.assert_allclose(csv[:, 1], c["best_so_far"].mean(0), rtol=1e-4)
@@ -54,14 +61,29 @@ def _monotone(curve, maximize=True):
     return np.all(d >= -1e-3) if maximize else np.all(d <= 1e-3)
 
 
+def _check_manifest(out: Path, figure: str, experiment: str):
+    """manifest.json names the figure and lists every other file of the folder, with sizes."""
+    m = json.loads((out / "manifest.json").read_text())
+    assert m["figure"] == figure and m["experiment"] == experiment
+    assert m["command"].startswith(f"python -m experiments.figures.{experiment} ")
+    assert m["seed"] == 0 and m["versions"]["jax"] and m["machine"]["jax_backend"]
+    assert m["date_utc"].endswith("Z") and m["wall_s"] >= 0
+    on_disk = {p.relative_to(out).as_posix(): p.stat().st_size
+               for p in out.rglob("*") if p.is_file() and p.name != "manifest.json"}
+    assert {f["name"]: f["bytes"] for f in m["files"]} == on_disk
+    summary = json.loads((out / "summary.json").read_text())
+    for key in ("command", "git_commit", "jpgpe_source_sha1", "date_utc"):
+        assert m[key] == summary["meta"][key], key
+
+
 def test_fig2_quick(tmp_path):
-    from experiments import fig2_rastrigin_max as fig2
+    from experiments.figures import fig2_rastrigin_max as fig2
 
     out = tmp_path / "fig2"
     res = fig2.main(["--quick", "--no-progress", "--out", str(out), "--runs", "3",
                      "--evaluations", "4000", "--dims", "10"])
     assert [r["algorithm"] for r in res["rows"]] == ["SyS-MPGPE", "PGPE", "MPGPE"]
-    for name in fig2.ALGORITHMS:
+    for name in ("sys_mpgpe", "pgpe", "mpgpe"):
         c, s = _check_run(out, name, 3)
         assert _monotone(c["best_so_far"])
         assert c["evaluations"][-1] == 4000
@@ -72,14 +94,39 @@ def test_fig2_quick(tmp_path):
     summary = json.loads((out / "summary.json").read_text())
     assert len(summary["rows"]) == 3 and summary["meta"]["seed"] == 0
     _check_png(out / "fig2.png")
+    _check_manifest(out, "fig2", "fig2_rastrigin_max")
+
+
+def test_fig2_takes_the_paper_settings_from_presets(tmp_path):
+    """Defaults are the presets' values; the strategies are the presets' strategies."""
+    from experiments.figures import fig2_rastrigin_max as fig2
+    from experiments.lib import cli
+
+    fig = presets.FIGURES["fig2"]
+    args = cli.parse_args(fig2.build_parser(), ["--out", str(tmp_path)],
+                          defaults=dict(dims=fig.num_params))
+    assert (args.runs, args.evaluations, args.log_points) == (100, 200_000, 200)
+    assert (args.lr, args.lr_pi) == (presets.FIG2_RATES["lr_mu"], presets.FIG2_RATES["lr_pi"])
+    assert args.mpgpe_lr == presets.FIG2_MPGPE_RATES["lr_mu"] == 2 * args.lr
+    assert args.components == presets.NUM_COMPONENTS and args.dims == 200
+    for name in fig2.ALGORITHMS:
+        ours, theirs = fig2.make_strategy(args, name), fig.strategy(name)
+        assert repr(ours) == repr(theirs)
+        hp, want = ours.default_hyperparams(), theirs.default_hyperparams()
+        assert hp._fields == want._fields
+        for field, x, y in zip(hp._fields, hp, want):  # NaN (no max_reward) equals NaN
+            np.testing.assert_array_equal(np.asarray(x), np.asarray(y), err_msg=field)
+    assert fig2.make_strategy(args, "MPGPE").default_hyperparams().lr_mu == 2 * args.lr
+    # any spelling on the command line, canonical names inside
+    args = cli.parse_args(fig2.build_parser(), ["--out", str(tmp_path), "--algorithms",
+                                                "SyS-MPGPE,pgpe"])
+    assert args.algorithms == ["SysMPGPE", "PGPE"]
 
 
 @pytest.mark.parametrize("module,fig,maximize", [("fig3_rastrigin_min", "fig3", False),
                                                   ("fig4_rastrigin_max_es", "fig4", True)])
 def test_fig3_fig4_quick(tmp_path, module, fig, maximize):
-    import importlib
-
-    mod = importlib.import_module(f"experiments.{module}")
+    mod = importlib.import_module(f"experiments.figures.{module}")
     out = tmp_path / fig
     compare = maximize and HAVE_EVOSAX  # the optional evosax curves, where installed
     res = mod.main(["--quick", "--no-progress", "--out", str(out), "--runs", "3",
@@ -105,10 +152,13 @@ def test_fig3_fig4_quick(tmp_path, module, fig, maximize):
             assert _monotone(c["best_so_far"]) and c["evaluations"][-1] <= 3000
             assert np.all(c["best_so_far"] <= 8 * 40.3533 + 1e-2)
     _check_png(out / f"{fig}.png")
+    _check_manifest(out, fig, module)
+    assert "es_search/es_6_36_none.npz" in {f["name"] for f in json.loads(
+        (out / "manifest.json").read_text())["files"]}
 
 
 def test_fig5_quick_one_call_grid(tmp_path):
-    from experiments import fig5_meta_params as fig5
+    from experiments.figures import fig5_meta_params as fig5
 
     out = tmp_path / "fig5"
     res = fig5.main(["--quick", "--no-progress", "--out", str(out), "--runs", "2",
@@ -120,34 +170,41 @@ def test_fig5_quick_one_call_grid(tmp_path):
     assert s["lr_pi"] == pytest.approx([0.025, 0.025, 0.05, 0.05, 0.1, 0.1, 0.2, 0.2])
     part, ps = _check_run(out, "lr0p2_pi0p1", 2)
     np.testing.assert_allclose(part["best_so_far"], c["best_so_far"][4:6])
+    other, _ = _check_run(out, "lr0p05_pi0p025", 2)
+    np.testing.assert_allclose(other["best_so_far"], c["best_so_far"][0:2])
+    assert not np.array_equal(part["best_so_far"], other["best_so_far"])
     assert ps["lr_mu"] == 0.2 and ps["lr_pi"] == pytest.approx(0.1)
     _check_png(out / "fig5.png")
+    _check_manifest(out, "fig5", "fig5_meta_params")
 
 
 def test_fig6_quick(tmp_path):
-    from experiments import fig6_dimensions as fig6
+    from experiments.figures import fig6_dimensions as fig6
 
     out = tmp_path / "fig6"
     res = fig6.main(["--quick", "--no-progress", "--out", str(out)])
     dims = [r["dims"] for r in res["rows"]]
-    assert dims == [5, 10, 20]
+    assert dims == list(presets.FIGURES["fig6"].quick["dims"]) == [5, 10, 20]
     for r in res["rows"]:
         c, s = _check_run(out, f"n{r['dims']}", 4, max_points=50)
         assert s["dims"] == r["dims"] and c["evaluations"][-1] <= r["budget"]
-        assert s["lr_mu"] == pytest.approx(fig6.meta_params(r["dims"])[0])
+        assert s["lr_mu"] == pytest.approx(presets.fig6_rates(r["dims"])["lr_mu"])
     summary = json.loads((out / "summary.json").read_text())
     assert "growth_per_10x_dims" in summary
     _check_png(out / "fig6.png")
     _check_png(out / "fig6_scaling.png")
+    _check_manifest(out, "fig6", "fig6_dimensions")
 
 
-def test_fig6_meta_params_halve_per_decade():
-    from experiments import fig6_dimensions as fig6
+def test_fig6_rates_halve_per_decade_and_budget_grows():
+    from experiments.figures import fig6_dimensions as fig6
 
-    assert fig6.meta_params(20) == pytest.approx((0.025, 0.0125))
-    assert fig6.meta_params(200) == pytest.approx((0.0125, 0.00625))
-    assert fig6.meta_params(2000) == pytest.approx((0.00625, 0.003125))
+    for n, (lr, lr_pi) in ((20, (0.025, 0.0125)), (200, (0.0125, 0.00625)),
+                           (2000, (0.00625, 0.003125))):
+        assert presets.fig6_rates(n) == pytest.approx(
+            {"lr_mu": lr, "lr_sigma": lr, "lr_pi": lr_pi})
     assert fig6.budget(2000, 400_000, 8.0) == 3_200_000
+    assert fig6.budget(20, 400_000, 8.0) == 50_000
     assert fig6.growth_per_decade([20, 200, 2000], [1e3, 6.5e3, 6.5**2 * 1e3]) == pytest.approx(6.5)
 
 
@@ -160,20 +217,62 @@ def test_reproduce_runs_selected_figures(tmp_path, capsys):
     table = json.loads((tmp_path / "t.json").read_text())["figures"]
     assert [(r["figure"], r["status"]) for r in table] == [("fig5", "ok")]
     assert (tmp_path / "fig5_meta_params" / "fig5.png").exists()
+    assert (tmp_path / "fig5_meta_params" / "manifest.json").exists()
     assert "reproduce: results" in capsys.readouterr().out
-    for fig in ("fig2", "fig3", "fig4", "fig5", "fig6"):
-        assert reproduce.find_module(fig) is not None
+
+
+def test_reproduce_table_names_exactly_the_figure_modules():
+    """reproduce.FIGURES: fig2..fig8, each the module experiments/figures/fig<N>_*.py."""
+    from experiments import reproduce
+
+    folder = REPO / "experiments" / "figures"
+    modules = {f"experiments.figures.{p.stem}" for p in folder.glob("*.py")
+               if not p.name.startswith("_")}
+    assert set(reproduce.FIGURES.values()) == modules
+    assert sorted(reproduce.FIGURES) == sorted(presets.FIGURES) == [f"fig{i}" for i in range(2, 9)]
+    for fig, module in reproduce.FIGURES.items():
+        assert module.rsplit(".", 1)[1].startswith(f"{fig}_")
+    for fig in reproduce.RASTRIGIN_FIGURES:  # the pendulum figures may need MuJoCo
+        mod = importlib.import_module(reproduce.FIGURES[fig])
+        assert mod.EXPERIMENT == reproduce.experiment_of(fig) and callable(mod.main)
+        assert mod.FIGURE is presets.FIGURES[fig]
+
+
+def test_reproduce_refuses_unknown_figures(capsys):
+    from experiments import reproduce
+
+    with pytest.raises(SystemExit) as exc:
+        reproduce.main(["--only", "fig2,fig9"])
+    assert exc.value.code == 2
+    assert "unknown figure(s) ['fig9']" in capsys.readouterr().err
+
+
+#: code that changes the module search path (the pattern is split so this file does not match)
+SYS_PATH_EDIT = re.compile("sys" + r"\.path\s*(\.(insert|append|extend|remove)\b|\+?=(?!=))"
+                           + "|site" + r"\.addsitedir")
+
+
+def test_no_sys_path_edits():
+    """Nothing under experiments/, tests/ or notebooks/ changes sys.path."""
+    files = [*sorted((REPO / "experiments").rglob("*.py")), *sorted((REPO / "tests").glob("*.py")),
+             *sorted((REPO / "notebooks").glob("*.ipynb"))]
+    assert len(files) > 20
+    offenders = [f"{f.relative_to(REPO)}: {m.group(0)}" for f in files
+                 for m in [SYS_PATH_EDIT.search(f.read_text())] if m]
+    assert not offenders, offenders
+    assert SYS_PATH_EDIT.search("sys" + ".path.insert(0, root)")  # the check itself works
 
 
 @pytest.mark.parametrize("argv,needle", [
     (["--runs", "0"], "positive integer"),
     (["--evaluations", "abc"], "positive integer"),
-    (["--algorithms", "pgpe,cmaes"], "unknown"),
+    (["--algorithms", "pgpe,cmaes"], "unknown algorithm 'cmaes'"),
+    (["--algorithms", "ES"], "unknown algorithm 'ES'"),
     (["--lr", "-1"], "positive number"),
     (["--quick", "--evaluations", "1"], "less than one update"),
 ])
 def test_cli_validation(argv, needle, capsys, tmp_path):
-    from experiments import fig2_rastrigin_max as fig2
+    from experiments.figures import fig2_rastrigin_max as fig2
 
     with pytest.raises(SystemExit):
         fig2.main(argv + ["--out", str(tmp_path)])
@@ -183,18 +282,16 @@ def test_cli_validation(argv, needle, capsys, tmp_path):
 def test_compare_without_evosax_says_how_to_install(capsys, tmp_path):
     if HAVE_EVOSAX:
         pytest.skip("evosax is installed: test_fig3_fig4_quick runs --compare")
-    from experiments import fig4_rastrigin_max_es as fig4
+    from experiments.figures import fig4_rastrigin_max_es as fig4
 
     with pytest.raises(SystemExit):
         fig4.main(["--quick", "--compare", "--out", str(tmp_path)])
     assert "pip install jpgpe[compare]" in capsys.readouterr().err
 
 
-@pytest.mark.parametrize("style", ["script", "module"])
-def test_scripts_run_both_ways(style):
-    cmd = ([sys.executable, "experiments/fig6_dimensions.py", "--help"] if style == "script"
-           else [sys.executable, "-m", "experiments.fig6_dimensions", "--help"])
-    out = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True, timeout=60)
+def test_figures_run_with_python_dash_m():
+    out = subprocess.run([sys.executable, "-m", "experiments.figures.fig6_dimensions", "--help"],
+                         cwd=REPO, capture_output=True, text=True, timeout=60)
     assert out.returncode == 0, out.stderr
     assert "--dims" in out.stdout and "--quick" in out.stdout
 
@@ -205,14 +302,14 @@ def test_sys_mpgpe_ahead_of_pgpe_when_maximising():
     import jpgpe
     from jpgpe.tasks import rastrigin as ras
 
-    n, runs, evals, box = 20, 8, 10_000, (-ras.BOUND, ras.BOUND)
+    n, runs_, evals = 20, 8, 10_000
+    fig = presets.FIGURES["fig4"]  # the standard step sizes
     finals = {}
-    for i, s in enumerate([jpgpe.SysMPGPE(n, box, lr_mu=0.2, lr_sigma=0.2, lr_pi=0.1),
-                           jpgpe.PGPE(n, box, lr_mu=0.2, lr_sigma=0.2)]):
-        res = jpgpe.optimize(s, ras.rastrigin, jax.random.PRNGKey(123 + i),
-                             num_evaluations=evals, num_runs=runs, num_log_points=10,
-                             progress=False)
+    for i, name in enumerate(("SysMPGPE", "PGPE")):
+        res = jpgpe.optimize(fig.strategy(name, num_params=n), ras.rastrigin,
+                             jax.random.PRNGKey(123 + i), num_evaluations=evals,
+                             num_runs=runs_, num_log_points=10, progress=False)
         finals[i] = np.asarray(res.best_so_far[:, -1]) / ras.rastrigin_max(n)
     gap = finals[0].mean() - finals[1].mean()
-    stderr = np.sqrt(finals[0].var(ddof=1) / runs + finals[1].var(ddof=1) / runs)
+    stderr = np.sqrt(finals[0].var(ddof=1) / runs_ + finals[1].var(ddof=1) / runs_)
     assert gap > 3 * stderr, (gap, stderr, finals)

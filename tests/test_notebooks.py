@@ -1,8 +1,9 @@
 """Execute every notebook in notebooks/ top to bottom (nbclient), as Jupyter would.
 
-Working directory: notebooks/ (Jupyter's default; the notebooks find the repository root
-from there). Each notebook must run without an error and show at least one image
-(``display_data`` with ``image/png``). The committed notebooks must have their outputs
+Working directory: notebooks/ (Jupyter's default; a notebook that needs the repository root,
+where ``experiments`` and ``results/`` are, changes to it), with no PYTHONPATH: jpgpe comes
+from ``pip install -e .`` and nothing edits sys.path. Each notebook must run without an error
+and show at least one image (``display_data`` with ``image/png``). The committed notebooks must have their outputs
 stripped. Executed copies are not written back.
 """
 import os
@@ -38,15 +39,14 @@ def test_committed_without_outputs(path):
 
 
 def _kernel_env():
-    # the kernel imports this checkout's jpgpe and experiments
-    path = os.pathsep.join(filter(None, [str(REPO), os.environ.get("PYTHONPATH")]))
-    return {"PYTHONPATH": path, "MPLBACKEND": "module://matplotlib_inline.backend_inline",
+    return {"MPLBACKEND": "module://matplotlib_inline.backend_inline",
             "JAX_PLATFORMS": os.environ.get("JAX_PLATFORMS", "cpu")}
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.stem)
 def test_notebook_runs(path, monkeypatch):
+    monkeypatch.delenv("PYTHONPATH", raising=False)  # the notebooks must not need it
     for k, v in _kernel_env().items():
         monkeypatch.setenv(k, v)
     nb = nbformat.read(path, as_version=4)

@@ -1,5 +1,7 @@
 """Tests of jpgpe.tasks.pendulum: MJX vs analytic twin vs MuJoCo C, the under-powered motor,
-the reward zone at the angle wrap, shapes/jit/vmap, determinism, balancing vs spinning."""
+the reward zone at the angle wrap, shapes/jit/vmap, determinism, balancing vs spinning, and the
+seams of the package: environment protocol, the paper's controller, any policy driving the
+environment, the generic rollout, and returns bit-identical to the pre-package module."""
 
 import math
 import sys
@@ -76,9 +78,10 @@ def test_trajectory_rejects_bad_shape():
                                     dict(dtype=jnp.int32), dict(angle_origin="left"),
                                     dict(scan_unroll=0), dict(scan_unroll=2.0),
                                     dict(scan_unroll=True), dict(scan_unroll="fast"),
-                                    dict(jacobian="banded")])
+                                    dict(jacobian="banded"), dict(angle_scale=float("inf")),
+                                    dict(velocity_scale="fast"), dict(num_steps=2.5)])
 def test_constructor_validation(kwargs):
-    with pytest.raises(ValueError):
+    with pytest.raises((TypeError, ValueError)):
         Pendulum(**kwargs)
 
 
@@ -149,10 +152,8 @@ def test_mjx_matches_analytic_float64_full_episode():
     with _x64():
         pa = Pendulum(simulator="analytic", dtype=jnp.float64)
         pm = Pendulum(simulator="mjx", dtype=jnp.float64)
-        traj_a = jax.vmap(pa._trajectory_jit)
-        traj_m = jax.vmap(pm._trajectory_jit)
         w = jnp.asarray(_random_controllers(6, seed=11), jnp.float64)
-        ta, tm = traj_a(w), traj_m(w)
+        ta, tm = pa.trajectories(w), pm.trajectories(w)
         assert ta["qpos"].dtype == jnp.float64
         # several of these controllers do swing over the top: the comparison is not trivial
         assert float(jnp.max(jnp.abs(ta["qpos"]))) > math.pi
@@ -295,8 +296,7 @@ def test_bias_mirror_symmetry():
         task = Pendulum(simulator="analytic", dtype=jnp.float64, num_steps=800)
         w = _random_controllers(16, seed=4)
         mirror = w * np.array([-1.0, 1.0, 1.0])
-        ta = jax.vmap(task._trajectory_jit)(jnp.asarray(w))
-        tb = jax.vmap(task._trajectory_jit)(jnp.asarray(mirror))
+        ta, tb = task.trajectories(w), task.trajectories(mirror)
         np.testing.assert_allclose(np.asarray(ta["qpos"][:, :300]),
                                    -np.asarray(tb["qpos"][:, :300]), atol=1e-9)
 
@@ -334,7 +334,7 @@ def test_scan_unroll_gives_identical_results(simulator):
     w = np.vstack([_random_controllers(5, seed=12), [SPINNING_W]])
     steps = 203 if simulator == "analytic" else 61  # not a multiple of the unroll
     base = Pendulum(simulator=simulator, num_steps=steps, scan_unroll=1)
-    for unroll in (8, "auto"):
+    for unroll in (8 if simulator == "analytic" else 2, "auto"):
         fast = Pendulum(simulator=simulator, num_steps=steps, scan_unroll=unroll)
         assert fast.scan_unroll == unroll
         np.testing.assert_array_equal(np.asarray(fast.rollout(w)), np.asarray(base.rollout(w)))
@@ -342,32 +342,20 @@ def test_scan_unroll_gives_identical_results(simulator):
         np.testing.assert_array_equal(np.asarray(ta["qpos"]), np.asarray(tb["qpos"]))
 
 
-def test_auto_scan_unroll_policy():
-    """"auto": 1 on CPUs and for MJX; the twin on a GPU by the batch table, never rising."""
-    from jpgpe.tasks.pendulum import GPU_TWIN_UNROLL, auto_scan_unroll
+def test_auto_scan_unroll_asks_jpgpe_tuning():
+    """"auto" is the default and leaves the choice to jpgpe.tuning: the twin's rollout holds
+    a per-platform choice whose CPU build is one loop of one step per iteration."""
+    from jpgpe import tuning
 
     assert Pendulum().scan_unroll == "auto"
-    batches = [1, 20, 2000, 20000, 2**18, 2**18 + 1, 2**20, 2**24]
-    for b in batches:
-        assert auto_scan_unroll("analytic", b, "cpu") == 1
-        assert auto_scan_unroll("mjx", b, "cpu") == auto_scan_unroll("mjx", b, "gpu") == 1
-    gpu = [auto_scan_unroll("analytic", b, "gpu") for b in batches]
-    assert all(k >= 1 for k in gpu) and gpu == sorted(gpu, reverse=True)
-    assert GPU_TWIN_UNROLL[-1][0] is None
-    for limit, unroll in GPU_TWIN_UNROLL[:-1]:  # each row's own edge
-        assert auto_scan_unroll("analytic", limit, "gpu") == unroll
-
-
-def test_auto_scan_unroll_compiles_one_branch_per_platform():
-    """The twin's "auto" rollout holds a per-platform choice; MJX's and explicit ones don't."""
     w = np.zeros((4, 3), np.float32)
-
-    def chooses(task):
-        return "stablehlo.case" in task._rollout_jit.lower(w).as_text()
-
-    assert chooses(Pendulum(simulator="analytic", num_steps=7))
-    assert not chooses(Pendulum(simulator="analytic", num_steps=7, scan_unroll=1))
-    assert not chooses(Pendulum(simulator="mjx", num_steps=7))
+    assert tuning.scan_unroll_for("analytic", 4, "gpu") > 1  # else there is nothing to choose
+    lowered = Pendulum(simulator="analytic", num_steps=7)._rollout_jit.lower(w)
+    assert "stablehlo.case" in lowered.as_text()
+    assert '"known_trip_count":{"n":"7"}' in lowered.compile().as_text()
+    for explicit in (Pendulum(simulator="analytic", num_steps=7, scan_unroll=1),
+                     Pendulum(simulator="mjx", num_steps=7)):
+        assert "stablehlo.case" not in explicit._rollout_jit.lower(w).as_text()
 
 
 def test_mjx_sparse_and_dense_mass_matrix_agree():
@@ -381,8 +369,8 @@ def test_mjx_sparse_and_dense_mass_matrix_agree():
     with _x64():
         kw = dict(simulator="mjx", dtype=jnp.float64, num_steps=300)
         w = jnp.asarray(np.vstack([_random_controllers(4, seed=13), [SPINNING_W]]), jnp.float64)
-        ts = jax.vmap(Pendulum(jacobian="sparse", **kw)._trajectory_jit)(w)
-        td = jax.vmap(Pendulum(jacobian="dense", **kw)._trajectory_jit)(w)
+        ts = Pendulum(jacobian="sparse", **kw).trajectories(w)
+        td = Pendulum(jacobian="dense", **kw).trajectories(w)
         np.testing.assert_allclose(np.asarray(ts["qpos"]), np.asarray(td["qpos"]),
                                    atol=1e-10, rtol=0)
         np.testing.assert_array_equal(np.asarray(ts["reward"]), np.asarray(td["reward"]))
@@ -395,3 +383,259 @@ def test_numpy_scalar_settings_build_a_valid_model():
     assert m.actuator_gear[0, 0] == pytest.approx(0.2 * 9.81)
     assert m.dof_damping[0] == pytest.approx(0.5) and m.opt.timestep == pytest.approx(0.005)
     assert task.rollout(np.zeros((1, 3))).shape == (1,)
+
+
+# --------------------------------------------------------------------------- environment
+
+
+@pytest.mark.parametrize("simulator", ["analytic", "mjx"])
+def test_env_reset_and_step_protocol(simulator):
+    env = pend.PendulumEnv(simulator=simulator)
+    reset, step = jax.jit(env.reset), jax.jit(env.step)
+    state = reset(jax.random.PRNGKey(3))
+    assert isinstance(state, pend.EnvState)
+    assert state.obs.shape == (env.observation_size,) == (2,) and state.obs.dtype == jnp.float32
+    np.testing.assert_array_equal(np.asarray(state.obs), [0.0, 0.0])  # at rest, hanging down
+    assert float(state.reward) == 0.0 and float(state.done) == 0.0
+    # the start does not depend on the key
+    other = reset(jax.random.PRNGKey(4))
+    for a, b in zip(jax.tree_util.tree_leaves(state), jax.tree_util.tree_leaves(other)):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    # a scalar action and a (1,) action are the same step; out-of-range actions are clipped
+    s1, s2 = step(state, jnp.array([0.5], jnp.float32)), step(state, jnp.float32(0.5))
+    np.testing.assert_array_equal(np.asarray(s1.obs), np.asarray(s2.obs))
+    big, one = step(state, jnp.array([7.0])), step(state, jnp.array([1.0]))
+    np.testing.assert_array_equal(np.asarray(big.obs), np.asarray(one.obs))
+    assert float(one.obs[1]) > float(s1.obs[1]) > 0 and float(s1.done) == 0.0
+    # vmap over a batch of states and actions
+    states = jax.jit(jax.vmap(env.reset))(jax.random.split(jax.random.PRNGKey(0), 5))
+    stepped = jax.jit(jax.vmap(env.step))(states, jnp.linspace(-1, 1, 5)[:, None])
+    assert stepped.obs.shape == (5, 2) and stepped.reward.shape == (5,)
+    np.testing.assert_array_equal(np.asarray(stepped.obs[3]),
+                                  np.asarray(step(state, jnp.array([0.5])).obs))
+
+
+def _state_at(env, qpos, qvel):
+    """An env state with the hinge at (qpos, qvel), for either simulator."""
+    state = env.reset(None)
+    q, v = jnp.asarray([qpos], env.dtype), jnp.asarray([qvel], env.dtype)
+    if env.simulator == "analytic":
+        data = pend.simulators.JointState(q[0], v[0])
+    else:
+        data = state.data.replace(qpos=q, qvel=v)
+    return state._replace(data=data, obs=jnp.concatenate([q, v]))
+
+
+@pytest.mark.parametrize("simulator", ["analytic", "mjx"])
+def test_env_reward_is_from_the_post_step_angle(simulator):
+    env = pend.PendulumEnv(simulator=simulator)
+    entering = _state_at(env, math.pi - 0.15, 2.0)  # outside the zone, moving in
+    leaving = _state_at(env, math.pi - 0.13, -2.0)  # inside, moving out
+    assert not bool(pend.in_reward_zone(entering.obs[0]))
+    assert bool(pend.in_reward_zone(leaving.obs[0]))
+    step = jax.jit(env.step)
+    after_in, after_out = step(entering, jnp.zeros(1)), step(leaving, jnp.zeros(1))
+    assert bool(pend.in_reward_zone(after_in.obs[0])) and float(after_in.reward) == 1.0
+    assert not bool(pend.in_reward_zone(after_out.obs[0])) and float(after_out.reward) == 0.0
+
+
+def test_env_validation():
+    for kwargs in (dict(simulator="ode"), dict(damping=-1.0), dict(dt=0.0),
+                   dict(dtype=jnp.int32), dict(jacobian="banded")):
+        with pytest.raises(ValueError):
+            pend.PendulumEnv(**kwargs)
+
+
+# --------------------------------------------------------------------------- policy
+
+
+def _controller_reference(w, qpos, qvel, angle_scale=1.0, velocity_scale=1.0, origin="down"):
+    a = math.remainder(qpos - (0.0 if origin == "down" else math.pi), 2 * math.pi)
+    a = math.pi if a == -math.pi else a
+    return math.tanh(w[0] + w[1] * a * angle_scale + w[2] * qvel * velocity_scale)
+
+
+@pytest.mark.parametrize("options", [{}, dict(angle_scale=0.5, velocity_scale=0.25),
+                                     dict(angle_origin="up", angle_scale=1 / math.pi)])
+def test_paper_controller_formula(options):
+    policy = pend.make_paper_controller(**options)
+    rng = np.random.default_rng(8)
+    with _x64():
+        for _ in range(20):
+            w = rng.uniform(-20, 20, 3)
+            obs = np.array([rng.uniform(-30, 30), rng.uniform(-10, 10)])
+            u = policy(jnp.asarray(w), jnp.asarray(obs))
+            assert u.shape == (1,)
+            ref = _controller_reference(w, *obs, options.get("angle_scale", 1.0),
+                                        options.get("velocity_scale", 1.0),
+                                        options.get("angle_origin", "down"))
+            assert float(u[0]) == pytest.approx(ref, rel=1e-12, abs=1e-12)
+
+
+def test_paper_controller_switches_at_upright():
+    """The wrapped angle jumps from +pi to -pi at upright: the w1 term changes sign there."""
+    w = jnp.array([0.0, 5.0, 0.0])
+    below, above = (pend.paper_controller(w, jnp.array([math.pi + d, 0.0])) for d in (-0.01, 0.01))
+    assert float(below[0]) > 0.99 and float(above[0]) < -0.99
+    task = Pendulum(angle_origin="up", angle_scale=0.5)
+    assert task.policy.keywords == dict(angle_origin="up", angle_scale=0.5, velocity_scale=1.0)
+
+
+@pytest.mark.parametrize("kwargs, error", [(dict(angle_origin="left"), ValueError),
+                                           (dict(angle_scale=float("nan")), ValueError),
+                                           (dict(velocity_scale="x"), TypeError)])
+def test_paper_controller_validation(kwargs, error):
+    with pytest.raises(error):
+        pend.make_paper_controller(**kwargs)
+
+
+# --------------------------------------------------------------------------- any policy
+
+
+def _constant_policy(params, obs):
+    return params  # shape (1,): the same normalised control at every step
+
+
+def test_constant_action_gives_the_formula_trajectory():
+    """A policy that ignores the observation drives the env along the Euler formula."""
+    with _x64():
+        env = pend.PendulumEnv(simulator="analytic", dtype=jnp.float64, damping=0.2)
+        actions = jnp.array([[0.3], [-1.0], [2.5]])  # 2.5 is clipped to 1
+        _, (acts, obs, reward, done) = pend.rollout_steps(env, _constant_policy, actions, 400)
+        assert obs.shape == (3, 400, 2) and acts.shape == (3, 400, 1)
+        b, dt, inertia = env.damping, env.dt, env.inertia
+        for row, u in enumerate([0.3, -1.0, 1.0]):
+            q = v = 0.0
+            qs = []
+            for _ in range(400):
+                v += dt * (env.u_max * u - 9.81 * math.sin(q) - b * v) / (inertia + dt * b)
+                q += dt * v
+                qs.append(q)
+            np.testing.assert_allclose(np.asarray(obs[row, :, 0]), qs, atol=1e-12, rtol=0)
+        np.testing.assert_array_equal(np.asarray(reward),
+                                      np.asarray(pend.in_reward_zone(obs[..., 0])).astype(float))
+        assert not np.asarray(done).any()
+        # the MJX env under the same policy: the same trajectory to float rounding
+        mjx_env = pend.PendulumEnv(simulator="mjx", dtype=jnp.float64, damping=0.2)
+        _, (_, obs_m, _, _) = pend.rollout_steps(mjx_env, _constant_policy, actions, 400)
+        np.testing.assert_allclose(np.asarray(obs_m), np.asarray(obs), atol=1e-9, rtol=0)
+
+
+def test_mlp_policy_with_pytree_params_drives_the_env():
+    """Any (params, obs) -> action drives the env; params may be a pytree with a batch axis."""
+    def mlp(params, obs):
+        features = jnp.stack([jnp.sin(obs[0]), jnp.cos(obs[0]), obs[1]])
+        return jnp.tanh(params["w2"] @ jnp.tanh(params["w1"] @ features + params["b1"]))
+
+    rng = np.random.default_rng(9)
+    batch = {"w1": jnp.asarray(rng.normal(size=(4, 8, 3)), jnp.float32),
+             "b1": jnp.asarray(rng.normal(size=(4, 8)), jnp.float32),
+             "w2": jnp.asarray(3 * rng.normal(size=(4, 1, 8)), jnp.float32)}
+    env = pend.PendulumEnv(simulator="analytic")
+    returns = jax.jit(lambda p: pend.rollout_returns(env, mlp, p, 500))(batch)
+    assert returns.shape == (4,) and np.all((np.asarray(returns) >= 0) & (returns <= 500))
+    _, steps = pend.rollout_steps(env, mlp, batch, 500)
+    np.testing.assert_array_equal(np.asarray(steps[2]).sum(axis=1), np.asarray(returns))
+
+
+class _CountdownEnv:
+    """A toy env: reward 1 a step, done after `life` steps, the start drawn from the key."""
+
+    def reset(self, key):
+        start = jax.random.uniform(key)
+        return pend.EnvState(jnp.int32(0), jnp.stack([start, 0.0]), jnp.float32(0), jnp.float32(0))
+
+    def step(self, state, action):
+        t = state.data + 1
+        done = (t >= 3).astype(jnp.float32)
+        return pend.EnvState(t, state.obs.at[1].add(action[0]), jnp.float32(1), done)
+
+
+def test_rollout_counts_rewards_until_done_and_splits_keys():
+    env = _CountdownEnv()
+    params = jnp.ones((5, 1))
+    returns = pend.rollout_returns(env, _constant_policy, params, 10)
+    np.testing.assert_array_equal(np.asarray(returns), [3.0] * 5)  # steps 1, 2 and 3 count
+    key = jax.random.PRNGKey(11)
+    _, (_, obs, _, done) = pend.rollout_steps(env, _constant_policy, params, 10, key=key)
+    starts = [float(jax.random.uniform(k)) for k in jax.random.split(key, 5)]
+    np.testing.assert_array_equal(np.asarray(obs[:, 0, 0]), np.float32(starts))
+    assert np.asarray(done)[:, 2:].all() and not np.asarray(done)[:, :2].any()
+
+
+# --------------------------------------------------------------------------- bit identity
+
+
+# Produced by the pre-package jpgpe/tasks/pendulum.py at commit 771c0d5 on CPU (float32,
+# scan_unroll "auto"): `rollout(W_REF)`, and the final qpos and omega of
+# `jax.vmap(task._trajectory_jit)(W_REF)`, 2000 steps; "single": the return, final qpos and
+# final omega of `trajectory(W_REF[8])` (XLA folds the twin's constants differently for one
+# controller than for a batch, so its rounding, and a chaotic row, may differ from the batch's).
+# Rows 0-5 are the best of 512 uniform vectors in [-20, 20]^3 (they swing over the top),
+# rows 6-7 two that never do, row 8 the balancing controller in float32.
+W_REF = np.array([
+    [3.6230414, -5.953147, 1.9872861],
+    [-10.994999, -7.615068, 14.760775],
+    [4.6733036, -0.22768717, 15.002223],
+    [4.3082476, 12.203667, 10.937623],
+    [-13.268663, -11.981969, 18.988895],
+    [1.2956747, 2.7124426, 11.458513],
+    [-1.0346019, -2.379349, -7.3056617],
+    [-9.5852585, -9.974329, -12.920278],
+    [-1.3669, 15.7276, 10.948],
+], np.float32)
+REF = [  # ((simulator, damping, options), (returns, final qpos, final omega), single)
+    (("analytic", 0.01, {}), (
+        [67, 95, 76, 100, 103, 78, 0, 0, 747],
+        [249.12393, 323.07043, -346.51117, -238.58762, 317.19922, -345.82153, -0.1485948,
+         -0.23095864, 2.9885318],
+        [33.232677, 37.531265, -39.259808, -32.827133, 37.14677, -39.291077, -5.7631786e-07,
+         0.28870037, -0.076708704]),
+        (149, -125.65385, -24.82247)),
+    (("analytic", 0.1, {}), (
+        [105, 77, 96, 71, 68, 91, 0, 0, 73],
+        [-96.27735, -207.12704, -200.44225, 191.10832, -208.27713, -202.96661, -0.14859478,
+         -0.24423549, -181.31894],
+        [-13.793127, -20.409353, -20.081923, 19.107515, -20.301126, -19.652632, -5.753707e-07,
+         0.14243628, -19.47666]),
+        (73, -181.3189, -19.476627)),
+    (("mjx", 0.01, {}), (
+        [67, 95, 77, 98, 103, 78, 0, 0, 1031],
+        [249.12383, 323.07077, -346.51117, -238.5914, 317.19897, -345.82156, -0.1485948,
+         -0.23095849, 3.0446527],
+        [33.232635, 37.53125, -39.259827, -32.82773, 37.14672, -39.291077, -5.8017093e-07,
+         0.28870058, -0.09232624]),
+        (1031, 3.0446527, -0.09232624)),
+    (("mjx", 0.1, {}), (
+        [105, 77, 96, 71, 68, 91, 0, 0, 73],
+        [-96.277336, -207.12708, -200.44315, 191.1083, -208.27704, -202.96678, -0.1485948,
+         -0.24423546, -181.31895],
+        [-13.793153, -20.40936, -20.082338, 19.10753, -20.301117, -19.652573, -5.766008e-07,
+         0.14243631, -19.476677]),
+        (73, -181.31895, -19.476677)),
+    (("analytic", 0.1, dict(angle_origin="up", angle_scale=0.5, velocity_scale=0.25)), (
+        [0, 0, 0, 0, 0, 0, 0, 0, 0],
+        [-0.23086452, -0.23144023, 0.23021837, -7.815305e-05, -0.23144023, 0.003515918,
+         -0.23103599, -0.23144023, -7.815305e-05],
+        [0.28208753, 0.28169253, -0.30983776, 3.7464844e-05, 0.28169253, -0.04556662,
+         0.27042067, 0.28169253, 3.7464844e-05]),
+        (0, -7.814435e-05, 3.7465714e-05)),
+]
+
+
+@pytest.mark.parametrize("config, batch, single", REF,
+                         ids=[f"{c[0]}-{c[1]}{'-options' if c[2] else ''}" for c, _, _ in REF])
+def test_bit_identical_to_the_pre_package_module(config, batch, single):
+    simulator, damping, options = config
+    returns, qpos, omega = (np.asarray(x, np.float32) for x in batch)
+    task = Pendulum(simulator=simulator, damping=damping, **options)
+    np.testing.assert_array_equal(np.asarray(task.rollout(W_REF)), returns)
+    tr = task.trajectories(W_REF)
+    np.testing.assert_array_equal(np.asarray(tr["qpos"][:, -1]), qpos)
+    np.testing.assert_array_equal(np.asarray(tr["omega"][:, -1]), omega)
+    np.testing.assert_array_equal(np.asarray(tr["reward"]).sum(axis=1), returns)
+    one = task.trajectory(W_REF[8])
+    got = (one["reward"].sum(), one["qpos"][-1], one["omega"][-1])
+    np.testing.assert_array_equal(np.asarray(got), np.asarray(single, np.float32))
+    vmapped = jax.vmap(task._trajectory_jit)(jnp.asarray(W_REF))  # kept for old callers
+    np.testing.assert_array_equal(np.asarray(vmapped["omega"]), np.asarray(tr["omega"]))

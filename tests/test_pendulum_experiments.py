@@ -1,5 +1,6 @@
-"""Smoke tests of the pendulum experiment scripts: each runs in --quick mode into a tmp dir
-and its files are checked (shapes, finite values, runs counted, PNG header, metadata)."""
+"""Smoke tests of the pendulum figures and studies (and the pendulum benchmark): each runs
+in --quick mode into a tmp dir and its files are checked (shapes, finite values, runs
+counted, PNG header, metadata, manifest)."""
 
 import json
 import subprocess
@@ -9,12 +10,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from jpgpe import presets
+
 ROOT = Path(__file__).resolve().parent.parent
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 
 
-def _run(script, out, *extra):
-    cmd = [sys.executable, str(ROOT / script), "--quick", "--no-progress", "--seed", "3",
+def _run(target, out, *extra):
+    """``python -m target --quick ...`` from the repository root; returns its stdout."""
+    cmd = [sys.executable, "-m", target, "--quick", "--no-progress", "--seed", "3",
            "--out", str(out), *extra]
     proc = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-4000:]
@@ -26,6 +30,15 @@ def _png(path):
     assert path.stat().st_size > 5000
 
 
+def _check_manifest(out, figure, experiment):
+    m = json.loads((out / "manifest.json").read_text())
+    assert (m["figure"], m["experiment"], m["seed"]) == (figure, experiment, 3)
+    assert m["command"].startswith(f"python -m experiments.figures.{experiment} --quick")
+    files = {f["name"]: f["bytes"] for f in m["files"]}
+    assert files == {p.name: p.stat().st_size for p in out.iterdir()
+                     if p.is_file() and p.name != "manifest.json"}
+
+
 def _check_meta(meta):
     assert meta["seed"] == 3 and meta["quick"] is True
     assert meta["versions"]["jax"] and meta["mujoco"]
@@ -34,7 +47,7 @@ def _check_meta(meta):
 
 
 def test_fig7_quick(tmp_path):
-    _run("experiments/fig7_pendulum.py", tmp_path)
+    _run("experiments.figures.fig7_pendulum", tmp_path)
     summary = json.loads((tmp_path / "summary.json").read_text())
     _check_meta(summary["meta"])
     assert len(summary["rows"]) == 4  # 2 protocols x 2 algorithms
@@ -60,10 +73,14 @@ def test_fig7_quick(tmp_path):
                 assert np.all(np.diff(z["best_so_far"], axis=1) >= 0)
     big = json.loads((tmp_path / "big_pgpe.json").read_text())
     assert big["population_size"] == 2 * big["num_pairs"] == 40
+    assert big["lr_mu"] == presets.FIG7_RATES["lr_mu"]
+    assert big["lr_sigma"] == presets.FIG7_RATES["lr_sigma"]
+    assert summary["meta"]["balance_threshold"] == presets.BALANCE_FRACTION * 200
+    _check_manifest(tmp_path, "fig7", "fig7_pendulum")
 
 
 def test_fig8_quick(tmp_path):
-    _run("experiments/fig8_pendulum_slice.py", tmp_path)
+    _run("experiments.figures.fig8_pendulum_slice", tmp_path)
     s = json.loads((tmp_path / "summary.json").read_text())
     _check_meta(s["meta"])
     n = s["grid"]
@@ -74,10 +91,11 @@ def test_fig8_quick(tmp_path):
         assert float(r.max()) == s["max_return"]
         assert z["angle_weight"].shape == (n,) and float(z["omega_weight"]) == 25.0
     _png(tmp_path / "fig8.png")
+    _check_manifest(tmp_path, "fig8", "fig8_pendulum_slice")
 
 
 def test_swingup_quick(tmp_path):
-    _run("experiments/pendulum_swingup.py", tmp_path)
+    _run("experiments.studies.pendulum_swingup", tmp_path)
     s = json.loads((tmp_path / "summary.json").read_text())
     _check_meta(s["meta"])
     assert len(s["weights"]) == 3 and {r["simulator"] for r in s["rows"]} == {"mjx", "analytic"}
@@ -90,7 +108,7 @@ def test_swingup_quick(tmp_path):
 
 
 def test_explore_quick(tmp_path):
-    _run("experiments/pendulum_explore.py", tmp_path)
+    _run("experiments.studies.pendulum_explore", tmp_path)
     s = json.loads((tmp_path / "summary.json").read_text())
     _check_meta(s["meta"])
     assert len(s["rows"]) == 3
@@ -100,7 +118,7 @@ def test_explore_quick(tmp_path):
 
 
 def test_bench_quick(tmp_path):
-    out = _run("benchmarks/bench_pendulum.py", tmp_path)
+    out = _run("benchmarks.bench_pendulum", tmp_path)
     assert "steps_per_s" in out
     s = json.loads((tmp_path / "bench.json").read_text())
     assert s["meta"]["versions"]["jax"] and s["meta"]["mujoco"]
@@ -112,22 +130,22 @@ def test_bench_quick(tmp_path):
 
 def test_bench_unroll_auto_is_resolved(tmp_path):
     """--unroll auto measures the task's default and records what it resolved to here."""
-    _run("benchmarks/bench_pendulum.py", tmp_path, "--simulators", "analytic",
+    _run("benchmarks.bench_pendulum", tmp_path, "--simulators", "analytic",
          "--unroll", "auto,2", "--no-copy-bw")
     rows = json.loads((tmp_path / "bench.json").read_text())["rows"]
     got = {(r["batch"], r["unroll"]): r["unroll_resolved"] for r in rows}
     batches = {b for b, _ in got}
     assert got == {**{(b, "auto"): 1 for b in batches}, **{(b, 2): 2 for b in batches}}
     assert all(r["same_returns_as_first_variant"] for r in rows)
-    bad = subprocess.run([sys.executable, str(ROOT / "benchmarks/bench_pendulum.py"),
-                          "--unroll", "0,fast"], cwd=ROOT, capture_output=True, text=True)
+    bad = subprocess.run([sys.executable, "-m", "benchmarks.bench_pendulum", "--unroll", "0,fast"],
+                         cwd=ROOT, capture_output=True, text=True)
     assert bad.returncode == 2 and "positive integers or auto" in bad.stderr
 
 
 def test_damping_sweep_collects_committed_results(tmp_path):
     if not (ROOT / "results" / "fig7_pendulum" / "summary.json").exists():
         pytest.skip("no committed Fig. 7 results")
-    _run("experiments/pendulum_damping_sweep.py", tmp_path)
+    _run("experiments.studies.pendulum_damping_sweep", tmp_path)
     s = json.loads((tmp_path / "summary.json").read_text())
     assert {r["algorithm"] for r in s["rows"]} == {"SyS-MPGPE", "PGPE"}
     for r in s["rows"]:

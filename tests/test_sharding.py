@@ -8,7 +8,7 @@
   function sees the population split into 4 row blocks, ``tell`` gets the perturbations
   split the same way, and the final state is replicated on the 4 devices.
 * Both layouts refuse sizes that do not divide over the devices, with a clear message.
-* ``experiments/multihost.py`` as 2 processes on this machine (``jax.distributed`` with a
+* ``python -m experiments.multihost`` as 2 processes on this machine (``jax.distributed`` with a
   localhost coordinator, gloo collectives, 2 faked devices each) gathers the same per-run
   results that one process gets by running the two blocks with the same keys.
 
@@ -238,11 +238,11 @@ def test_pairs_on_one_device_is_the_plain_run():
                                            (["--shard", "pairs"], "pairs")])
 def test_experiment_scripts_shard_option(tmp_path, monkeypatch, argv, layout):
     import jpgpe
-    from experiments import common
+    from experiments.lib import cli, runs
 
-    parser = common.make_parser("t", runs=2, evaluations=8)
-    args = common.parse_args(parser, ["--out", str(tmp_path), *argv])
-    assert common.shard_layout(args) == layout
+    parser = cli.make_parser("t", module="t", runs=2, evaluations=8)
+    args = cli.parse_args(parser, ["--out", str(tmp_path), *argv])
+    assert cli.shard_layout(args) == layout
     seen = {}
 
     def fake_optimize(*a, **kw):  # what run_and_save passes on
@@ -251,7 +251,7 @@ def test_experiment_scripts_shard_option(tmp_path, monkeypatch, argv, layout):
 
     monkeypatch.setattr(jpgpe, "optimize", fake_optimize)
     with pytest.raises(RuntimeError, match="stop"):
-        common.run_and_save(args, "x", jpgpe.PGPE(2), lambda x: x.sum(-1), key=0, meta={})
+        runs.run_and_save(args, "x", jpgpe.PGPE(2), lambda x: x.sum(-1), key=0, meta={})
     assert seen["shard"] == layout
 
 
@@ -274,20 +274,17 @@ def test_sweep_passes_shard_on(tmp_path, monkeypatch):
 
 
 def test_experiment_scripts_refuse_unknown_shard(tmp_path, capsys):
-    from experiments import common
+    from experiments.lib import cli
 
-    parser = common.make_parser("t", runs=2, evaluations=8)
+    parser = cli.make_parser("t", module="t", runs=2, evaluations=8)
     with pytest.raises(SystemExit):
-        common.parse_args(parser, ["--out", str(tmp_path), "--shard", "devices"])
+        cli.parse_args(parser, ["--out", str(tmp_path), "--shard", "devices"])
     assert "invalid choice" in capsys.readouterr().err
 
 
 def test_multihost_shard_option():
-    sys.path.insert(0, str(ROOT / "experiments"))
-    try:
-        import multihost
-    finally:
-        sys.path.remove(str(ROOT / "experiments"))
+    from experiments import multihost
+
     assert multihost.parse_args([]).shard == "runs"
     assert multihost.parse_args(["--no-shard"]).shard == "none"
     assert multihost.parse_args(["--shard", "pairs"]).shard == "pairs"
@@ -306,11 +303,11 @@ MULTIHOST_ARGS = ["--strategy", "SysMPGPE", "--dim", "10", "--runs", "8", "--eva
 def test_multihost_two_processes(tmp_path):
     port = _free_port()
     out = tmp_path / "mh"
-    script = str(ROOT / "experiments" / "multihost.py")
     procs = []
     for pid in (0, 1):
-        cmd = [sys.executable, script, "--coordinator", f"localhost:{port}", "--num-processes", "2",
-               "--process-id", str(pid), "--out", str(out), *MULTIHOST_ARGS]
+        cmd = [sys.executable, "-m", "experiments.multihost", "--coordinator", f"localhost:{port}",
+               "--num-processes", "2", "--process-id", str(pid), "--out", str(out),
+               *MULTIHOST_ARGS]
         procs.append(subprocess.Popen(cmd, env=_env(2), cwd=ROOT, stdout=subprocess.PIPE,
                                       stderr=subprocess.STDOUT, text=True))
     logs = []
@@ -335,10 +332,9 @@ def test_multihost_two_processes(tmp_path):
     # the reference: one process, the two blocks one after the other with the same keys
     code = textwrap.dedent(f"""
         import json, sys
-        sys.argv = ["multihost.py"] + {MULTIHOST_ARGS!r}
-        sys.path.insert(0, {str(ROOT / 'experiments')!r})
+        sys.argv = ["multihost"] + {MULTIHOST_ARGS!r}
         import numpy as np
-        import multihost
+        from experiments import multihost
         args = multihost.parse_args(sys.argv[1:])
         args.num_processes = 2
         s = multihost.make_strategy(args)

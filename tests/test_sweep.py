@@ -1,4 +1,4 @@
-"""experiments/sweep.py: a tiny sweep end to end, SIGKILL + --resume, bad checkpoints, bad input.
+"""experiments.sweep: a tiny sweep end to end, SIGKILL + --resume, bad checkpoints, bad input.
 
 The kill test runs the sweep in a subprocess, waits until the second group has written a
 checkpoint (so the first group is finished and the second is mid-run), SIGKILLs it, resumes
@@ -17,11 +17,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from experiments import common
 from experiments import sweep
+from experiments.lib import runs
 
 REPO = Path(__file__).resolve().parent.parent
-SCRIPT = REPO / "experiments" / "sweep.py"
+COMMAND = [sys.executable, "-m", "experiments.sweep"]
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 
 TINY = ["--algorithms", "SysMPGPE,PGPE", "--lr-mu", "0.05,0.2", "--dims", "4",
@@ -34,7 +34,7 @@ KILL = ["--algorithms", "SysMPGPE,PGPE", "--lr-mu", "0.05,0.2", "--dims", "10",
 
 
 def _run(args, out, timeout=300):
-    return subprocess.run([sys.executable, str(SCRIPT), *args, "--out", str(out)],
+    return subprocess.run([*COMMAND, *args, "--out", str(out)],
                           cwd=REPO, capture_output=True, text=True, timeout=timeout)
 
 
@@ -101,7 +101,7 @@ def test_tiny_sweep_end_to_end(tmp_path, capsys):
         assert 0.0 <= r["best_quality_mean"] <= 1.0 and r["runs"] == 4
         assert (r["lr_pi"] is None) == (r["algorithm"] == "PGPE")
         # the per-setting files hold exactly that setting's runs
-        run = common.load_run(out / "settings", r["setting"])
+        run = runs.load_run(out / "settings", r["setting"])
         assert run["curves"]["best_so_far"].shape == (4, 8)
         assert run["summary"]["lr_mu"] == r["lr_mu"]
         best = run["curves"]["best_so_far"][:, -1].astype(float)
@@ -150,7 +150,7 @@ def test_kill_and_resume_equals_uninterrupted(tmp_path):
     assert r.returncode == 0, r.stderr
     reference = _arrays(ref)
 
-    proc = subprocess.Popen([sys.executable, str(SCRIPT), *KILL, "--out", str(out)],
+    proc = subprocess.Popen([*COMMAND, *KILL, "--out", str(out)],
                             cwd=REPO, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     ckpt = out / "checkpoints" / "pgpe_d10.ckpt.npz"  # the second group, mid-run
     deadline = time.time() + 240

@@ -45,8 +45,10 @@ class JointState(NamedTuple):
 
 def analytic(u_max: float, damping: float, dt: float, dtype) -> Simulator:
     """The pendulum's equations of motion in plain JAX, in ``dtype``."""
-    # Concrete arrays, even when first built inside someone's jit; ``lax.scan`` then passes
-    # them into its loop as operands, as it does the MJX model.
+    # Concrete arrays, even when first built inside someone's jit. Closed over, they enter
+    # the scan's loop as operands, not literals of its body, which decides how XLA may fold
+    # them (e.g. dt * (qfrc * inv_mass) into qfrc * (dt * inv_mass), one rounding fewer);
+    # tests/test_pendulum.py pins the resulting float32 returns bit for bit.
     with jax.ensure_compile_time_eval():
         dt_, b, u_max_, mgl = (jnp.asarray(x, dtype) for x in (dt, damping, u_max,
                                                                GRAVITY_TORQUE))

@@ -1,21 +1,23 @@
 """Re-simulate the final search centres of Fig. 7 result folders with MJX (float32).
 
 Fig. 7 runs the analytic twin for speed; this checks that the centres' classification holds
-under MuJoCo MJX. Usage: python experiments/pendulum_mjx_recheck.py results/fig7_pendulum ...
+under MuJoCo MJX. Usage::
+
+    python -m experiments.studies.pendulum_mjx_recheck results/fig7_pendulum ...
 """
+from __future__ import annotations
+
 import argparse
 import json
-import sys
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+import numpy as np
 
-import numpy as np  # noqa: E402
-
-from jpgpe.tasks.pendulum import Pendulum  # noqa: E402
+from jpgpe.tasks.pendulum import Pendulum
 
 
-def main(folders):
+def recheck(folders) -> None:
+    """Print, per Fig. 7 run set, the balancing centres under the twin and under MJX."""
     for d in folders:
         d = Path(d)
         task_kw = json.loads((d / "summary.json").read_text())["meta"]["task"]
@@ -29,12 +31,13 @@ def main(folders):
             mjx = np.asarray(Pendulum(simulator="mjx", **kw).rollout(w))
             ana = np.asarray(s["final_center_return"])
             print(f"{d.name}/{f.stem}: damping={kw['damping']} balancing centres "
-                  f"analytic {int((ana >= thr).sum())}/{len(w)}, MJX {int((mjx >= thr).sum())}/{len(w)}")
+                  f"analytic {int((ana >= thr).sum())}/{len(w)}, "
+                  f"MJX {int((mjx >= thr).sum())}/{len(w)}")
             print(f"  analytic returns {ana.tolist()}")
             print(f"  MJX returns      {mjx.tolist()}")
 
 
-def parse(argv=None):
+def main(argv=None) -> None:
     p = argparse.ArgumentParser(description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("folders", nargs="+", type=Path,
@@ -42,9 +45,10 @@ def parse(argv=None):
     args = p.parse_args(argv)
     missing = [str(d) for d in args.folders if not (d / "summary.json").is_file()]
     if missing:
-        p.error(f"no summary.json in: {', '.join(missing)} (give folders written by fig7_pendulum.py)")
-    return args.folders
+        p.error(f"no summary.json in: {', '.join(missing)} "
+                "(give folders written by experiments.figures.fig7_pendulum)")
+    recheck(args.folders)
 
 
 if __name__ == "__main__":
-    main(parse())
+    main()

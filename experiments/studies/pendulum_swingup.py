@@ -5,21 +5,20 @@ with the analytic twin), simulated with both MJX and the analytic twin; ``--weig
 any other (w0,w1,w2), ``--from-fig7 DIR`` the best balancing final search centre of a Fig. 7
 result folder.
 
-    python experiments/pendulum_swingup.py
-    python experiments/pendulum_swingup.py --from-fig7 results/fig7_pendulum
-    python experiments/pendulum_swingup.py --quick
+    python -m experiments.studies.pendulum_swingup
+    python -m experiments.studies.pendulum_swingup --from-fig7 results/fig7_pendulum
+    python -m experiments.studies.pendulum_swingup --quick
 """
 from __future__ import annotations
 
 import json
-import sys
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+import numpy as np
 
-import numpy as np  # noqa: E402
+from jpgpe import presets
 
-from experiments import common  # noqa: E402
+from experiments.lib import cli, plots, records, tables
 
 KNOWN_BALANCING = (-1.3669, 15.7276, 10.948)
 KNOWN_SPINNING = (1.0, 0.0, 20.0)
@@ -43,26 +42,23 @@ def _weights_from_fig7(folder: Path):
             task_kw)
 
 
-def main(argv=None):
-    parser = common.make_parser("pendulum_swingup", __doc__, runs=1, evaluations=1)
+def build_parser():
+    parser = cli.make_parser("pendulum_swingup", __doc__, module=__spec__.name, runs=1,
+                             evaluations=1)
     parser.add_argument("--weights", type=str, default=None,
                         help="comma-separated w0,w1,w2 (default: the known balancing controller)")
-    parser.add_argument("--from-fig7", type=Path, default=None)
-    parser.add_argument("--steps", type=common.positive_int, default=None,
-                        help="episode length (default 2000)")
+    parser.add_argument("--from-fig7", type=Path, default=None,
+                        help="a Fig. 7 result folder: its best balancing final search centre")
+    parser.add_argument("--steps", type=cli.positive_int, default=None,
+                        help=f"episode length (default {presets.PENDULUM_STEPS})")
     parser.add_argument("--float64", action="store_true")
     parser.add_argument("--damping", type=float, default=None,
-                        help="joint damping (default 0.01, or the --from-fig7 folder's)")
-    args = common.parse_args(parser, argv, defaults={"steps": 2000}, quick={"steps": 300})
-    import jax
-    import jax.numpy as jnp
-    import mujoco
+                        help="joint damping (default the task's, or the --from-fig7 folder's)")
+    return parser
 
-    from jpgpe.tasks.pendulum import REWARD_ZONE, Pendulum
 
-    if args.float64:
-        jax.config.update("jax_enable_x64", True)
-    dtype = jnp.float64 if args.float64 else jnp.float32
+def controller(args, parser) -> tuple[tuple, str, dict]:
+    """The weights to simulate, where they come from, and the task settings they need."""
     task_kw = {}
     if args.from_fig7 is not None:
         w, source, task_kw = _weights_from_fig7(args.from_fig7)
@@ -75,9 +71,16 @@ def main(argv=None):
         w, source = KNOWN_BALANCING, "known balancing controller (tests/test_pendulum.py)"
     if args.damping is not None:
         task_kw["damping"] = args.damping
+    return w, source, task_kw
+
+
+def simulate(w, steps: int, dtype, task_kw: dict):
+    """The controller's episode with MJX and with the twin: trajectories, table rows, task."""
+    from jpgpe.tasks.pendulum import Pendulum
+
     trajs, rows = {}, []
     for sim in ("mjx", "analytic"):
-        task = Pendulum(simulator=sim, num_steps=args.steps, dtype=dtype, **task_kw)
+        task = Pendulum(simulator=sim, num_steps=steps, dtype=dtype, **task_kw)
         tr = {k: np.asarray(v) for k, v in task.trajectory(np.array(w)).items()}
         trajs[sim] = tr
         rew = tr["reward"]
@@ -86,19 +89,14 @@ def main(argv=None):
                      "first_in_zone_s": None if first is None else float(tr["time"][first]),
                      "turns": float(abs(tr["qpos"][-1]) / (2 * np.pi)),
                      "max_abs_torque": float(np.abs(tr["torque"]).max())})
-    common.print_table(rows, title=f"controller {w} ({source})")
-    meta = common.metadata(args, mujoco=mujoco.__version__, dtype=jnp.dtype(dtype).name)
-    np.savez_compressed(Path(args.out) / "trajectory.npz",
-                        **{f"{sim}_{k}": v.astype(np.float32) for sim, tr in trajs.items()
-                           for k, v in tr.items()})
-    common.write_json(Path(args.out) / "summary.json",
-                      {"weights": list(w), "source": source, "task": task_kw, "rows": rows,
-                       "meta": meta})
+    return trajs, rows, task
 
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
 
+def plot_swingup(path, trajs, title: str) -> None:
+    """Angle (with the reward zone), angular velocity and torque over time, per simulator."""
+    from jpgpe.tasks.pendulum import REWARD_ZONE
+
+    plt = plots.pyplot()
     fig, axes = plt.subplots(3, 1, figsize=(10, 7.5), dpi=110, sharex=True)
     styles = {"mjx": dict(lw=1.0), "analytic": dict(lw=0.8, ls="--")}
     for sim, tr in trajs.items():
@@ -114,14 +112,39 @@ def main(argv=None):
     axes[2].set_ylabel("torque (N m)")
     axes[2].set_xlabel("time (s)")
     axes[0].legend(fontsize=8, loc="lower right")
-    ret = ", ".join(f"{r['simulator']} {r['return']:g}" for r in rows)
-    axes[0].set_title(f"w = {tuple(round(x, 4) for x in w)}, damping {task.damping:g}: "
-                      f"return {ret} ({jnp.dtype(dtype).name})", fontsize=10)
+    axes[0].set_title(title, fontsize=10)
     for ax in axes:
         ax.grid(alpha=0.3)
     fig.tight_layout()
-    fig.savefig(Path(args.out) / "swingup.png")
+    fig.savefig(path)
     plt.close(fig)
+
+
+def main(argv=None):
+    parser = build_parser()
+    args = cli.parse_args(parser, argv, defaults={"steps": presets.PENDULUM_STEPS},
+                          quick={"steps": 300})
+    import jax
+    import jax.numpy as jnp
+    import mujoco
+
+    if args.float64:
+        jax.config.update("jax_enable_x64", True)
+    dtype = jnp.float64 if args.float64 else jnp.float32
+    w, source, task_kw = controller(args, parser)
+    trajs, rows, task = simulate(w, args.steps, dtype, task_kw)
+    tables.print_table(rows, title=f"controller {w} ({source})")
+    meta = records.metadata(args, mujoco=mujoco.__version__, dtype=jnp.dtype(dtype).name)
+    np.savez_compressed(args.out / "trajectory.npz",
+                        **{f"{sim}_{k}": v.astype(np.float32) for sim, tr in trajs.items()
+                           for k, v in tr.items()})
+    records.write_json(args.out / "summary.json",
+                       {"weights": list(w), "source": source, "task": task_kw, "rows": rows,
+                        "meta": meta})
+    ret = ", ".join(f"{r['simulator']} {r['return']:g}" for r in rows)
+    plot_swingup(args.out / "swingup.png", trajs,
+                 f"w = {tuple(round(x, 4) for x in w)}, damping {task.damping:g}: "
+                 f"return {ret} ({jnp.dtype(dtype).name})")
     return {"rows": rows, "out": str(args.out)}
 
 

@@ -6,40 +6,37 @@ balancing optimum) and a spinning point, and estimates at several sigma the smoo
 (mean over ``--samples`` Gaussian perturbations) and the fraction of perturbations that
 still balance (return >= a quarter of the episode). Analytic twin, float64.
 
-    python experiments/pendulum_basin.py
-    python experiments/pendulum_basin.py --quick
+    python -m experiments.studies.pendulum_basin
+    python -m experiments.studies.pendulum_basin --quick
 """
 from __future__ import annotations
 
 import json
-import sys
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+import numpy as np
 
-import numpy as np  # noqa: E402
+from jpgpe import presets
 
-from experiments import common  # noqa: E402
+from experiments.lib import cli, records, tables
+from experiments.studies import pendulum_explore
 
 SIGMAS = (1e-9, 1e-6, 1e-4, 1e-3, 1e-2, 3e-2, 0.1, 0.3, 1.0, 3.0)
 # a spinning optimum (SyS-MPGPE's final centre on the base task, results/fig7_pendulum)
 SPINNING_POINT = (3.0661, -18.2093, 20.2649)
-VARIANTS = {
-    "base (r=0.25, b=0.01, T=2000)": {},
-    "b=0.1": {"damping": 0.1},
-    "b=0.5": {"damping": 0.5},
-    "r=0.30": {"torque_ratio": 0.30},
-    "T=4000": {"num_steps": 4000},
-}
+#: the task variants of pendulum_explore whose optima are probed (its summary names them)
+VARIANTS = {name: pendulum_explore.VARIANTS[name]
+            for name in ("base (r=0.25, b=0.01, T=2000)", "b=0.1", "b=0.5", "r=0.30", "T=4000")}
 
 
 def main(argv=None):
-    parser = common.make_parser("pendulum_basin", __doc__, runs=1, evaluations=512)
-    parser.add_argument("--samples", type=common.positive_int, default=None,
+    parser = cli.make_parser("pendulum_basin", __doc__, module=__spec__.name, runs=1,
+                             evaluations=512)
+    parser.add_argument("--samples", type=cli.positive_int, default=None,
                         help="perturbations per sigma (default 512)")
     parser.add_argument("--explore", type=Path,
-                        default=common.RESULTS_ROOT / "pendulum_explore" / "summary.json")
-    args = common.parse_args(parser, argv, defaults={"samples": 512}, quick={"samples": 8})
+                        default=records.RESULTS_ROOT / "pendulum_explore" / "summary.json")
+    args = cli.parse_args(parser, argv, defaults={"samples": 512}, quick={"samples": 8})
     import jax
     import mujoco
 
@@ -56,7 +53,7 @@ def main(argv=None):
         if args.quick:
             kw = {**kw, "num_steps": 200}
         task = Pendulum(simulator="analytic", dtype=jnp.float64, **kw)
-        thr = 0.25 * task.num_steps
+        thr = presets.BALANCE_FRACTION * task.num_steps
         best = explore.get(name, {}).get("top5_weights", [[-0.9435, 2.3649, 2.0499]])[0]
         points = {"balancing optimum": np.array(best), "spinning point": np.array(SPINNING_POINT)}
         detail[name] = {"kwargs": kw, "points": {k: v.tolist() for k, v in points.items()},
@@ -67,14 +64,14 @@ def main(argv=None):
             r = np.asarray(task.rollout(w.reshape(-1, 3))).reshape(len(SIGMAS), args.samples)
             detail[name]["curves"][label] = {"mean": r.mean(1).tolist(),
                                              "frac_balancing": (r >= thr).mean(1).tolist()}
-            if common.progress_enabled(args):
+            if cli.progress_enabled(args):
                 print(f"[basin] {name} / {label} done", flush=True)
             for s, m, f in zip(SIGMAS, r.mean(1), (r >= thr).mean(1)):
                 rows.append({"variant": name, "point": label, "sigma": s,
                              "smoothed return": float(m), "frac balancing": float(f)})
-    common.print_table(rows, title="Gaussian-smoothed return around optima (analytic, float64)")
-    meta = common.metadata(args, mujoco=mujoco.__version__)
-    common.write_json(Path(args.out) / "summary.json",
+    tables.print_table(rows, title="Gaussian-smoothed return around optima (analytic, float64)")
+    meta = records.metadata(args, mujoco=mujoco.__version__)
+    records.write_json(args.out / "summary.json",
                       {"rows": rows, "variants": detail, "samples": args.samples, "meta": meta})
     return {"rows": rows, "out": str(args.out)}
 

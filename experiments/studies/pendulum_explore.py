@@ -7,20 +7,18 @@ PENDULUM_NOTES.md), quantiles, and how wide the best optima are: the median retu
 perturbations of each of the top 5 vectors at scales 1e-9 (round-off), 1e-3 and 1e-1.
 Also the bang-bang energy-pumping reversal count of the variant's torque ratio and damping.
 
-    python experiments/pendulum_explore.py            # 2e5 vectors per variant, float64
-    python experiments/pendulum_explore.py --quick    # seconds
+    python -m experiments.studies.pendulum_explore            # 2e5 vectors per variant, float64
+    python -m experiments.studies.pendulum_explore --quick    # seconds
 """
 from __future__ import annotations
 
-import sys
 import time
-from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+import numpy as np
 
-import numpy as np  # noqa: E402
+from jpgpe import presets
 
-from experiments import common  # noqa: E402
+from experiments.lib import cli, records, tables
 
 VARIANTS = {
     "base (r=0.25, b=0.01, T=2000)": {},
@@ -45,7 +43,7 @@ def explore_variant(kwargs, num_samples, num_steps, seed, dtype):
     kw = {"num_steps": num_steps, **kwargs}
     task = Pendulum(simulator="analytic", dtype=dtype, **kw)
     rng = np.random.default_rng(seed)
-    w = rng.uniform(-20.0, 20.0, size=(num_samples, 3))
+    w = rng.uniform(*presets.PENDULUM_INTERVAL, size=(num_samples, 3))
     t0 = time.perf_counter()
     r = np.asarray(task.rollout(w))
     wall = time.perf_counter() - t0
@@ -62,7 +60,7 @@ def explore_variant(kwargs, num_samples, num_steps, seed, dtype):
         "reversals_bang_bang": energy_pumping_reversals(task.torque_ratio, task.damping, task.dt),
         "best": float(r.max()),
         "best_fraction": float(r.max() / t),
-        "num_above_quarter": int((r > 0.25 * t).sum()),
+        "num_above_quarter": int((r > presets.BALANCE_FRACTION * t).sum()),
         "num_above_tenth": int((r > 0.1 * t).sum()),
         "p99": float(np.percentile(r, 99)),
         "p999": float(np.percentile(r, 99.9)),
@@ -74,13 +72,25 @@ def explore_variant(kwargs, num_samples, num_steps, seed, dtype):
     }
 
 
+def table_row(name: str, res: dict) -> dict:
+    b = res["top5_median_perturbed"]
+    return {"variant": name, "reversals": res["reversals_bang_bang"],
+            "best": res["best"], "best/T": res["best_fraction"],
+            ">T/4": res["num_above_quarter"], ">T/10": res["num_above_tenth"],
+            "p99": res["p99"], "median": res["median"],
+            "top1 med@1e-9": b["1e-09"][0], "top1 med@1e-3": b["0.001"][0],
+            "top1 med@0.1": b["0.1"][0]}
+
+
 def main(argv=None):
-    parser = common.make_parser("pendulum_explore", __doc__, runs=1, evaluations=200_000)
+    parser = cli.make_parser("pendulum_explore", __doc__, module=__spec__.name, runs=1,
+                             evaluations=200_000)
     parser.add_argument("--float32", action="store_true", help="float32 instead of float64")
-    parser.add_argument("--steps", type=common.positive_int, default=None,
-                        help="episode length of the variants that do not set it (2000)")
-    args = common.parse_args(parser, argv, quick={"evaluations": 2000, "steps": 300},
-                             defaults={"steps": 2000})
+    parser.add_argument("--steps", type=cli.positive_int, default=None,
+                        help="episode length of the variants that do not set it "
+                             f"({presets.PENDULUM_STEPS})")
+    args = cli.parse_args(parser, argv, quick={"evaluations": 2000, "steps": 300},
+                          defaults={"steps": presets.PENDULUM_STEPS})
     import jax
     import jax.numpy as jnp
 
@@ -90,25 +100,21 @@ def main(argv=None):
     variants = dict(list(VARIANTS.items())[:3]) if args.quick else VARIANTS
     rows, results = [], {}
     for i, (name, kw) in enumerate(variants.items()):
-        if common.progress_enabled(args):
+        if cli.progress_enabled(args):
             print(f"[pendulum_explore] {i + 1}/{len(variants)} {name}", flush=True)
         if "num_steps" in kw and args.quick:
-            kw = {**kw, "num_steps": max(50, kw["num_steps"] * args.steps // 2000)}
+            kw = {**kw, "num_steps": max(50, kw["num_steps"] * args.steps
+                                         // presets.PENDULUM_STEPS)}
         res = explore_variant(kw, args.evaluations, args.steps, args.seed + i, dtype)
         results[name] = res
-        b = res["top5_median_perturbed"]
-        rows.append({"variant": name, "reversals": res["reversals_bang_bang"],
-                     "best": res["best"], "best/T": res["best_fraction"],
-                     ">T/4": res["num_above_quarter"], ">T/10": res["num_above_tenth"],
-                     "p99": res["p99"], "median": res["median"],
-                     "top1 med@1e-9": b["1e-09"][0], "top1 med@1e-3": b["0.001"][0],
-                     "top1 med@0.1": b["0.1"][0]})
-    common.print_table(rows, title="pendulum task variants (uniform [-20,20]^3 samples)")
-    meta = common.metadata(args, dtype=jnp.dtype(dtype).name,
-                           mujoco=__import__("mujoco").__version__)
+        rows.append(table_row(name, res))
+    tables.print_table(rows, title="pendulum task variants (uniform [-20,20]^3 samples)")
+    import mujoco
+
+    meta = records.metadata(args, dtype=jnp.dtype(dtype).name, mujoco=mujoco.__version__)
     summary = {"rows": rows, "variants": results, "num_samples": args.evaluations,
                "meta": meta}
-    common.write_json(Path(args.out) / "summary.json", summary)
+    records.write_json(args.out / "summary.json", summary)
     return {"rows": rows, "out": str(args.out)}
 
 

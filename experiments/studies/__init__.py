@@ -1,0 +1,1 @@
+"""One-off explorations beside the figures (``python -m experiments.studies.<module>``)."""

@@ -1,0 +1,103 @@
+"""Tests of jpgpe.tuning's scan unroll: every unroll it can choose gives the results of unroll
+1, and a program traced once holds both choices but compiles to one of them per platform."""
+
+import re
+import sys
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+from jpgpe import tuning  # noqa: E402
+
+BATCHES = [1, 20, 2000, 20000, 2**18, 2**18 + 1, 2**20, 2**24]
+STEPS = 40  # a multiple of no unroll in the table but 4, and shorter than none of them
+
+
+def _trip_counts(compiled_text):
+    return [int(n) for n in re.findall(r'known_trip_count":\{"n":"(\d+)"', compiled_text)]
+
+
+def _damped_scan(unroll, x):
+    """A stand-in for a simulator's episode: a nonlinear recurrence over STEPS steps."""
+    def body(c, _):
+        c = c + 0.01 * jnp.sin(3.0 * c) - 0.001 * c * c
+        return c, c
+    return jax.lax.scan(body, x, None, length=STEPS, unroll=unroll)
+
+
+def test_unrolls_are_positive_and_fall_with_the_batch():
+    for b in BATCHES:
+        for simulator in ("analytic", "mjx"):
+            assert tuning.scan_unroll_for(simulator, b, "cpu") == 1
+        assert tuning.scan_unroll_for("mjx", b, "gpu") == 1
+    gpu = [tuning.scan_unroll_for("analytic", b, "gpu") for b in BATCHES]
+    assert all(isinstance(k, int) and k >= 1 for k in gpu)
+    assert gpu == sorted(gpu, reverse=True)  # a larger batch never unrolls more
+
+
+def _all_unrolls():
+    return sorted({tuning.scan_unroll_for(s, b, p) for s in ("analytic", "mjx")
+                   for b in BATCHES for p in ("cpu", "gpu")})
+
+
+def test_every_unroll_it_chooses_gives_the_results_of_unroll_one():
+    x = jnp.linspace(-2.0, 2.0, 16)
+    ref_last, ref_all = jax.jit(lambda x: _damped_scan(1, x))(x)
+    assert len(_all_unrolls()) > 1
+    for unroll in _all_unrolls():
+        last, every = jax.jit(lambda x, u=unroll: _damped_scan(u, x))(x)
+        np.testing.assert_array_equal(np.asarray(last), np.asarray(ref_last))
+        np.testing.assert_array_equal(np.asarray(every), np.asarray(ref_all))
+
+
+def test_pendulum_twin_does_not_depend_on_the_unroll():
+    """Every unroll the table picks for the twin gives the returns and angles of unroll 1."""
+    from jpgpe.tasks.pendulum import Pendulum
+
+    unrolls = sorted({tuning.scan_unroll_for("analytic", b, p) for b in BATCHES
+                      for p in ("cpu", "gpu")})
+    w = np.random.default_rng(3).uniform(-20, 20, (6, 3))
+    base = Pendulum(simulator="analytic", num_steps=123, scan_unroll=1)
+    for unroll in unrolls[1:]:
+        task = Pendulum(simulator="analytic", num_steps=123, scan_unroll=unroll)
+        np.testing.assert_array_equal(np.asarray(task.rollout(w)), np.asarray(base.rollout(w)))
+        np.testing.assert_array_equal(np.asarray(task.trajectories(w)["qpos"]),
+                                      np.asarray(base.trajectories(w)["qpos"]))
+
+
+def test_platform_choice_is_traced_twice_and_compiled_once():
+    """Where CPU and GPU differ the lowered program holds both; the CPU build keeps one."""
+    batch = 4
+    assert tuning.scan_unroll_for("analytic", batch, "cpu") == 1
+    assert tuning.scan_unroll_for("analytic", batch, "gpu") > 1
+    traced = []
+
+    def fn(unroll, x):
+        traced.append(unroll)
+        return _damped_scan(unroll, x)[0]
+
+    x = jnp.linspace(-1.0, 1.0, batch)
+    lowered = jax.jit(lambda x: tuning.scan_unroll(fn, "analytic", batch, x)).lower(x)
+    assert sorted(traced) == [1, tuning.scan_unroll_for("analytic", batch, "gpu")]
+    assert "stablehlo.case" in lowered.as_text()
+    compiled = lowered.compile()
+    text = compiled.as_text()
+    assert "conditional" not in text
+    assert _trip_counts(text) == [STEPS]  # one loop, one step per iteration: unroll 1
+    np.testing.assert_array_equal(np.asarray(compiled(x)), np.asarray(fn(1, x)))
+
+
+def test_no_platform_choice_where_platforms_agree():
+    traced = []
+
+    def fn(unroll, x):
+        traced.append(unroll)
+        return _damped_scan(unroll, x)[0]
+
+    lowered = jax.jit(lambda x: tuning.scan_unroll(fn, "mjx", 4, x)).lower(jnp.zeros(4))
+    assert traced == [1]
+    assert "stablehlo.case" not in lowered.as_text()
