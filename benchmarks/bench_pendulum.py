@@ -1,5 +1,5 @@
 """Pendulum rollout throughput: MJX vs the analytic JAX twin, at a few batch sizes, with a
-byte model of one time step (docs/PENDULUM_PERFORMANCE.md).
+byte model of one time step (docs/PERFORMANCE.md).
 
 Histories/s = rollouts (episodes) per second; steps/s = histories/s x steps per episode.
 Compile time (lower + compile) is measured separately from the steady-state run time, which

@@ -95,10 +95,6 @@ def backend() -> str:
 
 
 # -- the workload ---------------------------------------------------------------------------
-#: ``--rates`` choices: whose step sizes a strategy gets (jpgpe.presets)
-RATES = ("fig2", "standard")
-
-
 def strategy(name: str, num_params: int, *, rates: str = "fig2", **kwargs):
     """Strategy ``name`` (any spelling of :func:`jpgpe.presets.algorithm_name`) on
     Rastrigin's box, K = ``presets.NUM_COMPONENTS``, one pair unless ``num_pairs`` is given.

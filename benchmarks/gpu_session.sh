@@ -51,7 +51,7 @@ case "${1:-}" in
     bench profile_step profile_step
     bench microbench microbench all
     ;;
-  pendulum)  # the measurements docs/PENDULUM_PERFORMANCE.md asks for (SKIP=pendulum_model_analytic: MJX only)
+  pendulum)  # MJX and analytic rollouts for docs/PERFORMANCE.md (SKIP=pendulum_model_analytic: MJX only)
     bench pendulum_model_analytic bench_pendulum --simulators analytic \
       --analytic-batches 1,262144,1048576,4194304,16777216 --unroll 1,4,16 --dump-hlo --no-progress \
       --out "$out/pend_model_analytic"

@@ -1,4 +1,4 @@
-"""Micro-benchmarks behind the decisions in benchmarks/NOTES.md (paper-protocol sizes).
+"""Micro-benchmarks behind the decisions in docs/PERFORMANCE.md (paper-protocol sizes).
 
 Each experiment times a few variants of one piece of an update, side by side, in a
 jit-compiled ``lax.scan`` vmapped over 100 runs of n = 200 (``accumulate``: one run of

@@ -12,6 +12,10 @@ Algorithm names: the class names of :data:`ALGORITHMS` (``"PGPE"``, ``"MPGPE"``,
 dictionary keys; :func:`label` gives the paper's display name (``"SyS-MPGPE"``) and
 :func:`slug` the file-name stem (``"sys_mpgpe"``). :func:`algorithm_name` accepts either
 of those spellings too and returns the canonical one.
+
+Each :class:`Figure` also holds the paper-size values of its script's own options
+(``options``, e.g. Fig. 7's pairs of the ``big`` protocol) and the sizes of its ``--quick``
+version (``quick``), so that the experiments, notebooks and tests share them.
 """
 from __future__ import annotations
 
@@ -69,7 +73,11 @@ ES_POPULATIONS = ((6, 36), (15, 100), (30, 200), (60, 360), (150, 1000), (300, 2
 NUM_COMPONENTS = 10
 
 
-def fig6_rates(num_params: int, lr20: float = 0.025) -> dict[str, float]:
+#: Fig. 6: α_μ = α_σ at 20 dimensions (halved per factor 10 of n)
+FIG6_LR20 = 0.025
+
+
+def fig6_rates(num_params: int, lr20: float = FIG6_LR20) -> dict[str, float]:
     """Fig. 6's step sizes at n dimensions: α_μ = α_σ = lr20 · 0.5^log10(n/20), α_π = α_μ/2."""
     lr = lr20 * 0.5 ** math.log10(num_params / 20.0)
     return dict(lr_mu=lr, lr_sigma=lr, lr_pi=lr / 2.0)
@@ -134,6 +142,10 @@ class Figure:
     options: Mapping[str, object] = dataclasses.field(default_factory=dict)
     quick: Mapping[str, object] = dataclasses.field(default_factory=dict)
 
+    def __post_init__(self):  # read-only, like the module's other tables
+        for field in ("options", "quick"):
+            object.__setattr__(self, field, MappingProxyType(dict(getattr(self, field))))
+
     def strategy(self, name: str, *, num_params: int | None = None, **overrides):
         """The figure's strategy ``name`` at its step sizes (``overrides`` win).
 
@@ -168,7 +180,7 @@ _ES_OPTIONS = dict(search_runs=ES_SEARCH_RUNS, es_populations=ES_POPULATIONS,
 FIGURES = MappingProxyType({
     "fig2": Figure("fig2", "rastrigin", True, 200, RASTRIGIN_INTERVAL, 100, 200_000, 200,
                    {"SysMPGPE": FIG2_RATES, "PGPE": FIG2_RATES, "MPGPE": FIG2_MPGPE_RATES},
-                   quick=dict(_QUICK_RASTRIGIN)),
+                   quick=_QUICK_RASTRIGIN),
     "fig3": Figure("fig3", "rastrigin", False, 200, RASTRIGIN_INTERVAL, 100, 200_000, 200,
                    _STANDARD, options=_ES_OPTIONS, quick=_QUICK_ES),
     "fig4": Figure("fig4", "rastrigin", True, 200, RASTRIGIN_INTERVAL, 100, 200_000, 200,
@@ -178,7 +190,7 @@ FIGURES = MappingProxyType({
                    quick=dict(_QUICK_RASTRIGIN, runs=3, lr=(0.0125, 0.05, 0.2), lr_pi=(0.5,))),
     "fig6": Figure("fig6", "rastrigin", True, 20, RASTRIGIN_INTERVAL, 100, 400_000, 500,
                    {"SysMPGPE": fig6_rates(20)},
-                   options=dict(dims=FIG6_DIMS, lr20=0.025, budget_growth=8.0),
+                   options=dict(dims=FIG6_DIMS, lr20=FIG6_LR20, budget_growth=8.0),
                    quick=dict(runs=4, evaluations=200_000, log_points=50, dims=(5, 10, 20),
                               budget_growth=4.0)),
     "fig7": Figure("fig7", "pendulum", True, 3, PENDULUM_INTERVAL, 10, 100_000, 200,

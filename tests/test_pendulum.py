@@ -6,6 +6,7 @@ environment, the generic rollout, and returns bit-identical to the pre-package m
 import math
 import sys
 from pathlib import Path
+from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -423,7 +424,7 @@ def _state_at(env, qpos, qvel):
         data = pend.simulators.JointState(q[0], v[0])
     else:
         data = state.data.replace(qpos=q, qvel=v)
-    return state._replace(data=data, obs=jnp.concatenate([q, v]))
+    return state._replace(data=data)
 
 
 @pytest.mark.parametrize("simulator", ["analytic", "mjx"])
@@ -538,17 +539,24 @@ def test_mlp_policy_with_pytree_params_drives_the_env():
     np.testing.assert_array_equal(np.asarray(steps[2]).sum(axis=1), np.asarray(returns))
 
 
+class _ToyState(NamedTuple):
+    t: jax.Array
+    obs: jax.Array
+    reward: jax.Array
+    done: jax.Array
+
+
 class _CountdownEnv:
-    """A toy env: reward 1 a step, done after `life` steps, the start drawn from the key."""
+    """A toy env: reward 1 a step, done after 3 steps, the start drawn from the key."""
 
     def reset(self, key):
         start = jax.random.uniform(key)
-        return pend.EnvState(jnp.int32(0), jnp.stack([start, 0.0]), jnp.float32(0), jnp.float32(0))
+        return _ToyState(jnp.int32(0), jnp.stack([start, 0.0]), jnp.float32(0), jnp.float32(0))
 
     def step(self, state, action):
-        t = state.data + 1
+        t = state.t + 1
         done = (t >= 3).astype(jnp.float32)
-        return pend.EnvState(t, state.obs.at[1].add(action[0]), jnp.float32(1), done)
+        return _ToyState(t, state.obs.at[1].add(action[0]), jnp.float32(1), done)
 
 
 def test_rollout_counts_rewards_until_done_and_splits_keys():

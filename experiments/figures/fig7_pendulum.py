@@ -62,17 +62,9 @@ def build_parser():
     return p
 
 
-def _trajectories(task, params):
-    if hasattr(task, "trajectories"):
-        return task.trajectories(params)
-    import jax
-
-    return jax.vmap(task._trajectory_jit)(jax.numpy.asarray(params, task.dtype))
-
-
 def classify_centers(task, params, threshold):
     """Simulate each run's final search centre: return, turns, and a behaviour label."""
-    tr = _trajectories(task, np.asarray(params))
+    tr = task.trajectories(np.asarray(params))
     returns = np.asarray(tr["reward"]).sum(axis=1)
     turns = np.abs(np.asarray(tr["qpos"])[:, -1]) / (2 * np.pi)
     labels = np.where(returns >= threshold, "balancing",

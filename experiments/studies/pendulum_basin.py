@@ -72,7 +72,7 @@ def main(argv=None):
     tables.print_table(rows, title="Gaussian-smoothed return around optima (analytic, float64)")
     meta = records.metadata(args, mujoco=mujoco.__version__)
     records.write_json(args.out / "summary.json",
-                      {"rows": rows, "variants": detail, "samples": args.samples, "meta": meta})
+                       {"rows": rows, "variants": detail, "samples": args.samples, "meta": meta})
     return {"rows": rows, "out": str(args.out)}
 
 

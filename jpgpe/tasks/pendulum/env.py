@@ -9,7 +9,9 @@ environment (``vmap`` them over a batch); ``state`` is an :class:`EnvState` pytr
   hanging down, counting full turns) and the angular velocity in rad/s. This is exactly
   what the paper's controller reads (:mod:`.policy` wraps and scales it itself), so
   driving the environment with it reproduces the task's returns bit for bit; other
-  policies may want ``sin``/``cos`` features of ``qpos`` instead.
+  policies may want ``sin``/``cos`` features of ``qpos`` instead. Since the observation
+  is the joint state, ``state.obs`` is a view of ``state.data`` computed on access (not a
+  field of its own), so a scan over steps carries the joint state once.
 * reward: 1 when the post-step angle is strictly within ``REWARD_ZONE`` of upright, else 0.
 * done: always 0; the pendulum never terminates. The episode length belongs to whoever
   runs the episode (as Brax's ``EpisodeWrapper`` or Playground's ``episode_length``).
@@ -37,12 +39,17 @@ DTYPES = (jnp.dtype(jnp.float32), jnp.dtype(jnp.float64))
 
 
 class EnvState(NamedTuple):
-    """One environment's state after ``reset`` or ``step``."""
+    """One environment's state after ``reset`` or ``step`` (batched: every leaf leads with
+    the batch axes)."""
 
-    data: Any  # the simulator's physics state: mjx.Data or simulators.JointState
-    obs: jax.Array  # (2,) [qpos, qvel]
+    data: Any  # the simulator's physics state, mjx.Data or simulators.JointState
     reward: jax.Array  # () 0/1, from the post-step angle (0 after reset)
     done: jax.Array  # () always 0
+
+    @property
+    def obs(self) -> jax.Array:
+        """``[qpos, qvel]``, shape ``(..., 2)``."""
+        return jnp.concatenate([self.data.qpos, self.data.qvel], axis=-1)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -122,21 +129,16 @@ class PendulumEnv:
         del key
         self.check_dtype_enabled()
         zero = jnp.zeros((), self.dtype)
-        return self._state(self.backend.init(), zero, zero)
+        return EnvState(self.backend.init(), zero, zero)
 
     def step(self, state: EnvState, action) -> EnvState:
         """Advance one ``dt`` under ``action``; the reward is that of the post-step angle."""
         ctrl = jnp.reshape(jnp.asarray(action, self.dtype), (self.action_size,))
         data = self.backend.advance(state.data, ctrl)
-        qpos, _ = self.backend.joint(data)
         zone = jnp.asarray(REWARD_ZONE, self.dtype)
-        reward = (distance_from_upright(qpos) < zone).astype(self.dtype)
-        return self._state(data, reward, state.done)
+        reward = (distance_from_upright(data.qpos[0]) < zone).astype(self.dtype)
+        return EnvState(data, reward, state.done)
 
     def torque(self, action):
         """Torque in N m that ``action`` applies (after the control limit)."""
         return jnp.asarray(self.u_max, self.dtype) * jnp.clip(action, -1.0, 1.0)
-
-    def _state(self, data, reward, done) -> EnvState:
-        qpos, qvel = self.backend.joint(data)
-        return EnvState(data, jnp.stack([qpos, qvel]), reward, done)

@@ -44,7 +44,10 @@ def paper_controller(params, obs, *, angle_scale: float = 1.0, velocity_scale: f
 
 def make_paper_controller(angle_scale: float = 1.0, velocity_scale: float = 1.0,
                           angle_origin: str = "down") -> Policy:
-    """:func:`paper_controller` with these input conventions, checked now."""
+    """:func:`paper_controller` with these input conventions, checked now.
+
+    Returns a ``functools.partial``; its ``keywords`` are the conventions as used.
+    """
     one_of("angle_origin", angle_origin, ANGLE_ORIGINS)
     scales = {"angle_scale": angle_scale, "velocity_scale": velocity_scale}
     for name, value in scales.items():

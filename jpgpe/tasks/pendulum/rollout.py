@@ -17,7 +17,8 @@ def episode(env, policy, params, num_steps: int, *, unroll: int = 1, key=None,
     """One episode of ``num_steps`` steps: ``(return, steps)``.
 
     ``steps`` is ``None`` unless ``record``; then it is a tuple ``(action, obs, reward,
-    done)`` of arrays with a leading time axis, each as after that step. ``unroll`` is
+    done)`` of arrays with a leading time axis: the action applied in each step and the
+    observation, reward and done after it. ``unroll`` is
     ``lax.scan``'s: time steps per loop iteration, the same results for every value.
     ``key`` (default ``PRNGKey(0)``) goes to ``env.reset``.
     """

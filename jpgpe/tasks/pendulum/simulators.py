@@ -1,12 +1,13 @@
 """The pendulum's two simulators, behind one interface (paper Sec. III-B's dynamics).
 
-A :class:`Simulator` is three pure functions of one pendulum (no batch axis; ``vmap`` them):
+A :class:`Simulator` is two pure functions of one pendulum (no batch axis; ``vmap`` them):
 
 * ``init() -> physics``: the physics state at rest, hanging down;
 * ``advance(physics, ctrl) -> physics``: one time step under the normalised control
-  ``ctrl`` of shape ``(1,)`` (clipped to [-1, 1]; torque = u_max * ctrl);
-* ``joint(physics) -> (qpos, qvel)``: the hinge angle (unwrapped, 0 = down) and angular
-  velocity as scalars.
+  ``ctrl`` of shape ``(1,)`` (clipped to [-1, 1]; torque = u_max * ctrl).
+
+Either physics state has MuJoCo's ``qpos`` (hinge angle, unwrapped, 0 = down) and ``qvel``
+(angular velocity, rad/s), each of shape ``(1,)``.
 
 Both simulators step the same equations, MuJoCo's semi-implicit Euler with the damping
 force on the right-hand side *and* in the implicit mass term::
@@ -29,18 +30,26 @@ from jpgpe.tasks.pendulum.physics import GRAVITY_TORQUE, HINGE_INERTIA
 
 
 class Simulator(NamedTuple):
-    """``init``, ``advance`` and ``joint`` of one simulator (see the module docstring)."""
+    """``init`` and ``advance`` of one simulator (see the module docstring)."""
 
     init: Callable[[], Any]
     advance: Callable[[Any, jax.Array], Any]
-    joint: Callable[[Any], tuple]
 
 
 class JointState(NamedTuple):
-    """The analytic simulator's physics state: hinge angle and angular velocity."""
+    """The analytic simulator's physics state: hinge angle and angular velocity as scalars
+    (``qpos`` and ``qvel`` give them MuJoCo's ``(1,)`` shape)."""
 
-    qpos: jax.Array
-    qvel: jax.Array
+    pos: jax.Array
+    vel: jax.Array
+
+    @property
+    def qpos(self) -> jax.Array:
+        return self.pos[..., None]
+
+    @property
+    def qvel(self) -> jax.Array:
+        return self.vel[..., None]
 
 
 def analytic(u_max: float, damping: float, dt: float, dtype) -> Simulator:
@@ -68,10 +77,7 @@ def analytic(u_max: float, damping: float, dt: float, dtype) -> Simulator:
         qpos = qpos + dt_ * qvel  # semi-implicit: the position step uses the new velocity
         return JointState(qpos, qvel)
 
-    def joint(physics):
-        return physics.qpos, physics.qvel
-
-    return Simulator(init, advance, joint)
+    return Simulator(init, advance)
 
 
 def mjx(mjcf: str, dtype) -> Simulator:
@@ -90,10 +96,7 @@ def mjx(mjcf: str, dtype) -> Simulator:
         data = _mjx.step(model, data.replace(ctrl=ctrl))
         return _cast_floats(data, dtype)  # a no-op unless some leaf was promoted
 
-    def joint(data):
-        return data.qpos[0], data.qvel[0]
-
-    return Simulator(init, advance, joint)
+    return Simulator(init, advance)
 
 
 def _cast_floats(tree, dtype):

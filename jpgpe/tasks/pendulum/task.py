@@ -1,4 +1,4 @@
-"""The pendulum task (paper Sec. III-B, Figs. 7/8): the environment driven by the paper's controller.
+"""The pendulum task (paper Sec. III-B, Figs. 7/8): the environment under the paper's controller.
 
 ``Pendulum(...).rollout`` is a fitness function ``(P, 3) -> (P,)`` for the search
 strategies (reward is maximised): ``jit(vmap(episode))``, where an episode is a
