@@ -11,7 +11,8 @@ def make_mjcf(u_max: float, damping: float, dt: float, jacobian: str = "auto") -
     """MJCF of the pendulum: hinge about y at the origin, point mass at (0, 0, -LENGTH).
 
     MuJoCo's Euler integrator (semi-implicit, damping integrated implicitly), contacts and
-    constraints disabled, one motor of gear ``u_max`` with its control limited to [-1, 1].
+    constraints disabled (so MJX's forward pass skips collision, constraint assembly and
+    the solver), one motor of gear ``u_max`` with its control limited to [-1, 1].
     ``jacobian`` ("sparse", "dense" or "auto") is MuJoCo's option of that name; in MJX it
     picks how the 1x1 mass matrix is factorised (elementwise for "sparse", a batched
     Cholesky for "dense"; "auto" is MuJoCo's default, dense in MJX off TPUs). The physics is
