@@ -105,7 +105,7 @@ _TOP_STAGES = ("fwd_position", "fwd_velocity", "fwd_actuation", "fwd_acceleratio
 _STAGES = ("kinematics", "com_pos", "camlight", "tendon", "crb", "tendon_armature", "factor_m",
            "collision", "make_constraint", "transmission", "com_vel", "passive", "rne",
            "tendon_bias", "solve_m", "xfrc_accumulate", "_advance", "_integrate_pos",
-           "_policy", "distance_from_upright", "wrap_angle")
+           "paper_controller", "distance_from_upright", "wrap_angle")
 
 
 def _frame_functions(text: str) -> dict:
