@@ -4,8 +4,6 @@ seams of the package: environment protocol, the paper's controller, any policy d
 environment, the generic rollout, and returns bit-identical to the pre-package module."""
 
 import math
-import sys
-from pathlib import Path
 from typing import NamedTuple
 
 import jax
@@ -13,10 +11,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-
-from jpgpe.tasks import pendulum as pend  # noqa: E402
-from jpgpe.tasks.pendulum import Pendulum  # noqa: E402
+from jpgpe.tasks import pendulum as pend
+from jpgpe.tasks.pendulum import Pendulum
 
 # Found by a dense random search (2e5 uniform vectors) + local refinement with the analytic
 # twin in float64 (docs/lab-notes/PENDULUM_NOTES.md). Its swing-up and balance is chaotic at the

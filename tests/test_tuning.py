@@ -2,16 +2,12 @@
 1, and a program traced once holds both choices but compiles to one of them per platform."""
 
 import re
-import sys
-from pathlib import Path
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-
-from jpgpe import tuning  # noqa: E402
+from jpgpe import tuning
 
 BATCHES = [1, 20, 2000, 20000, 2**18, 2**18 + 1, 2**20, 2**24]
 STEPS = 40  # a multiple of no unroll in the table but 4, and shorter than none of them

@@ -10,9 +10,10 @@ Two protocols, 10 runs per algorithm each:
 A run *balances* when its return is at least ``jpgpe.presets.BALANCE_FRACTION`` x T (a
 quarter of the episode, 500 of 2000 steps in the zone). Why a quarter: pure spinning visits
 the zone only briefly on each turn and scores far less, while the best swing-up-and-balance
-controllers a linear policy can reach score well above it (docs/lab-notes/PENDULUM_NOTES.md). The final
-search centre of every run is also classified by simulating it: ``balancing`` (return >= the
-threshold), ``spinning`` (>= 2 full turns), or ``other``.
+controllers a linear policy can reach score well above it
+(docs/lab-notes/PENDULUM_NOTES.md). The final search centre of every run is also classified
+by simulating it: ``balancing`` (return >= the threshold), ``spinning`` (>= 2 full turns),
+or ``other``.
 
 The task is simulated with the analytic twin by default (``--simulator mjx`` for MuJoCo
 MJX: the same dynamics, much slower on a CPU).
@@ -53,7 +54,8 @@ def build_parser():
                    help=f"episode length (default {o['steps']})")
     p.add_argument("--protocols", default=",".join(PROTOCOLS),
                    help=f"comma list: {','.join(PROTOCOLS)}")
-    # task variants for the exploration in docs/lab-notes/PENDULUM_NOTES.md (defaults: the fixed task)
+    # task variants for the exploration in docs/lab-notes/PENDULUM_NOTES.md (defaults: the
+    # fixed task)
     p.add_argument("--torque-ratio", type=cli.positive_float, default=None)
     p.add_argument("--damping", type=float, default=None)
     p.add_argument("--velocity-scale", type=cli.positive_float, default=1.0)

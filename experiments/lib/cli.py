@@ -114,7 +114,8 @@ def make_parser(experiment: str, description: str | None = None, *, module: str,
       runs, evaluations, log_points: the paper-size defaults.
     """
     p = argparse.ArgumentParser(
-        description=description, formatter_class=argparse.RawDescriptionHelpFormatter)
+        prog=f"python -m {module}", description=description,
+        formatter_class=argparse.RawDescriptionHelpFormatter)
     p.set_defaults(experiment=experiment, module=module)
     p.add_argument("--quick", action="store_true",
                    help="a tiny version (small sizes, few runs) finishing in seconds")
