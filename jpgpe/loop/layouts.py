@@ -2,7 +2,9 @@
 
 * ``None``: one device, XLA places everything.
 * ``"runs"``: the run axis of the carry is split over a one-axis device mesh; each device
-  does whole runs, so results are bit-identical to one device.
+  does whole runs, so the states and sample values are bit-identical to one device (the
+  logged ``center_reward`` may differ in the last bit: XLA compiles the one-row center
+  evaluation differently for a smaller batch of runs).
 * ``"pairs"``: the carry is replicated and every update's samples are split: the
   population, its rewards and the ask-state leaves along the sample axes that the strategy
   declares (:meth:`jpgpe.strategy.Strategy.sample_axes`, ``ask_state_axes``). The fitness

@@ -49,7 +49,8 @@ def optimize(strategy, fitness_fn: Callable[[Array], Array], key, *, num_evaluat
       resume: continue from ``checkpoint_path`` if it exists (the result is identical to an
         uninterrupted run).
       shard: spread the work over all local devices: None (one device), ``"runs"`` (whole
-        runs per device; ``num_runs`` divisible by the device count; bit-identical results)
+        runs per device; ``num_runs`` divisible by the device count; bit-identical states;
+        ``center_reward`` up to the last bit)
         or ``"pairs"`` (every update's samples split over the devices, for few runs with
         many pairs; the strategy's sample axes divisible by the device count; equal to one
         device up to float rounding). See :mod:`jpgpe.loop.layouts`.
