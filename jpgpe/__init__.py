@@ -14,6 +14,7 @@ The loop: :func:`optimize` (``lax.scan`` over updates, ``vmap`` over runs), in
 :mod:`jpgpe.loop`. The paper's settings: :mod:`jpgpe.presets`.
 """
 from . import distributions, kernels, loop, normalization, optimizers, presets, tasks, tuning
+from . import rl
 from .checkpoint import CheckpointError
 from .distributions import Mixture
 from .es import ES, ESHyperparams, ESState
@@ -33,5 +34,5 @@ __all__ = [
     "PGPE", "MPGPE", "SysMPGPE", "ES", "MixturePGPE", "Mixture", "MixtureHyperparams",
     "MixtureState", "ESHyperparams", "ESState", "OptimizeResult", "optimize", "clipup",
     "CheckpointError", "distributions", "kernels", "loop", "normalization", "optimizers",
-    "presets", "tasks", "tuning", "STRATEGIES",
+    "presets", "rl", "tasks", "tuning", "STRATEGIES",
 ]

@@ -1,0 +1,177 @@
+"""Environments: the MJX / Brax / MuJoCo Playground protocol, its eager check, Playground.
+
+An environment is any object with two pure functions of one environment (no batch axis;
+:class:`~.task.EnvTask` vmaps them):
+
+* ``reset(key) -> state`` with a PRNG key (raw ``uint32[2]``, as ``jax.random.PRNGKey``);
+* ``step(state, action) -> state`` with ``action`` of shape ``(action_size,)``;
+
+where ``state`` is a pytree with attributes ``obs`` (a float vector ``(obs_size,)``, or a
+dict of them from which ``obs_key`` picks one), ``reward`` and ``done`` (scalars; an
+episode ends at the first step whose ``done`` is nonzero). ``step`` must return a state
+with the structure, shapes and dtypes of ``reset``'s: ``lax.scan`` carries it.
+``env.action_size`` (an int) gives the action size where the environment has it.
+"""
+from __future__ import annotations
+
+import numbers
+from collections.abc import Mapping
+from typing import Any, NamedTuple
+
+import jax
+import jax.numpy as jnp
+
+PROTOCOL_FIELDS = ("obs", "reward", "done")
+INSTALL_HINT = 'pip install "jpgpe[rl]" (MuJoCo Playground, package playground, Python >= 3.11)'
+
+
+class EnvSpec(NamedTuple):
+    """What :func:`check_env` found out about an environment."""
+
+    obs_size: int
+    action_size: int
+    obs_dtype: Any
+    obs_key: str | None
+
+
+def observation(state, obs_key: str | None = None) -> jax.Array:
+    """``state.obs``, or its entry ``obs_key`` when the observation is a dict."""
+    obs = state.obs
+    if isinstance(obs, Mapping):
+        if obs_key is None:
+            raise TypeError(f"the env's observations are a dict with keys {sorted(obs)}; "
+                            "choose the policy's input with obs_key=<one of them>")
+        if obs_key not in obs:
+            raise ValueError(f"obs_key={obs_key!r} is not a key of the env's observation "
+                             f"dict; allowed: {sorted(obs)}")
+        return obs[obs_key]
+    if obs_key is not None:
+        raise ValueError(f"obs_key={obs_key!r} was given but the env's observation is an "
+                         "array, not a dict; leave obs_key=None")
+    return obs
+
+
+def _protocol_view(state, what: str):
+    """``(obs, reward, done)`` of ``state``, or a TypeError naming the missing fields."""
+    missing = [name for name in PROTOCOL_FIELDS if not hasattr(state, name)]
+    if missing:
+        raise TypeError(f"{what} must return a state with fields {list(PROTOCOL_FIELDS)} "
+                        f"(the MJX / Brax / Playground protocol); {type(state).__name__} "
+                        f"has no {missing}")
+    return state.obs, state.reward, state.done
+
+
+def _describe(spec) -> str:
+    return f"{jnp.dtype(spec.dtype)}{tuple(spec.shape)}"
+
+
+def _check_fields(obs, reward, done, what: str) -> None:
+    if not isinstance(obs, jax.ShapeDtypeStruct):
+        raise TypeError(f"{what}: obs must be an array, got {type(obs).__name__}")
+    if obs.ndim != 1:
+        raise ValueError(f"{what}: obs must be a vector (obs_size,), got shape {obs.shape}")
+    if not jnp.issubdtype(obs.dtype, jnp.floating):
+        raise TypeError(f"{what}: obs must be floating point, got dtype {obs.dtype}")
+    for name, value in (("reward", reward), ("done", done)):
+        if not isinstance(value, jax.ShapeDtypeStruct) or value.shape != ():
+            shape = getattr(value, "shape", type(value).__name__)
+            raise ValueError(f"{what}: {name} must be a scalar (one environment, shape ()), "
+                             f"got {shape}")
+    if not (jnp.issubdtype(reward.dtype, jnp.floating)
+            or jnp.issubdtype(reward.dtype, jnp.integer)):
+        raise TypeError(f"{what}: reward must be a real number, got dtype {reward.dtype}")
+
+
+def _carry_mismatch(before, after) -> str | None:
+    """How ``after`` differs from ``before`` as a scan carry (structure, shapes, dtypes)."""
+    if jax.tree_util.tree_structure(before) != jax.tree_util.tree_structure(after):
+        return (f"its structure {jax.tree_util.tree_structure(after)} differs from reset's "
+                f"{jax.tree_util.tree_structure(before)}")
+    paths = jax.tree_util.tree_flatten_with_path(before)[0]
+    for (path, a), b in zip(paths, jax.tree_util.tree_leaves(after)):
+        if (a.shape, jnp.dtype(a.dtype)) != (b.shape, jnp.dtype(b.dtype)):
+            return (f"state{jax.tree_util.keystr(path)} is {_describe(a)} after reset but "
+                    f"{_describe(b)} after step")
+    return None
+
+
+def env_action_size(env, fallback: int | None = None) -> int:
+    """``env.action_size`` if the env has one, else ``fallback`` (e.g. the policy's)."""
+    size = getattr(env, "action_size", None)
+    if size is None:
+        size = fallback
+    if size is None:
+        raise TypeError(f"{type(env).__name__} has no action_size and none was given; "
+                        "give the policy an action_size")
+    if isinstance(size, bool) or not isinstance(size, numbers.Integral) or size < 1:
+        raise TypeError(f"the env's action_size must be an integer >= 1, got {size!r}")
+    return int(size)
+
+
+def check_env(env, *, obs_key: str | None = None, action_size: int | None = None) -> EnvSpec:
+    """Check ``env`` against the protocol by ``jax.eval_shape`` (nothing runs), or raise.
+
+    ``action_size`` is used where the env has no ``action_size`` of its own. Raises
+    ``TypeError`` / ``ValueError`` naming the method and field at fault: missing
+    ``reset``/``step`` or fields, a non-vector or non-float ``obs``, a dict ``obs``
+    without ``obs_key``, non-scalar ``reward``/``done``, or a ``step`` whose state
+    differs from ``reset``'s in structure, shape or dtype.
+    """
+    for name in ("reset", "step"):
+        if not callable(getattr(env, name, None)):
+            raise TypeError(f"env must have a {name} method (reset(key) -> state, "
+                            f"step(state, action) -> state); {type(env).__name__} has none")
+    key = jax.random.PRNGKey(0)
+    obs, reward, done = jax.eval_shape(
+        lambda k: _protocol_view(env.reset(k), "env.reset(key)"), key)
+    obs = observation(_Obs(obs), obs_key)
+    _check_fields(obs, reward, done, "env.reset(key)")
+    size = env_action_size(env, action_size)
+
+    def reset_and_step(k):
+        state = env.reset(k)
+        after = env.step(state, jnp.zeros((size,), obs.dtype))
+        view = _protocol_view(after, "env.step(state, action)")
+        return state, after, (observation(_Obs(view[0]), obs_key), *view[1:])
+
+    before, after, view = jax.eval_shape(reset_and_step, key)
+    _check_fields(*view, "env.step(state, action)")
+    mismatch = _carry_mismatch(before, after)
+    if mismatch:
+        raise ValueError("env.step(state, action) must return a state like env.reset(key)'s "
+                         f"(lax.scan carries it), but {mismatch}")
+    return EnvSpec(int(obs.shape[0]), size, jnp.dtype(obs.dtype), obs_key)
+
+
+class _Obs(NamedTuple):
+    obs: Any
+
+
+def _has_cuda() -> bool:
+    """Whether JAX sees a CUDA GPU (Playground's Warp backend needs one)."""
+    try:
+        return len(jax.devices("cuda")) > 0
+    except RuntimeError:
+        return False
+
+
+def from_playground(name: str, **config_overrides):
+    """The MuJoCo Playground environment ``name`` (``registry.load``) with these overrides.
+
+    Without a CUDA GPU, ``impl="jax"`` (MJX in JAX) is selected unless ``impl`` is given:
+    Playground's default backend is Warp. Needs the ``rl`` extra; raises ``ImportError``
+    saying how to install it, ``ValueError`` for an unknown name.
+    """
+    try:
+        from mujoco_playground import registry
+    except ImportError as err:
+        raise ImportError(f"jpgpe.rl.from_playground needs MuJoCo Playground: {INSTALL_HINT}"
+                          ) from err
+    if name not in registry.ALL_ENVS:
+        raise ValueError(f"unknown Playground environment {name!r}; allowed: "
+                         f"{sorted(registry.ALL_ENVS)}")
+    overrides = dict(config_overrides)
+    if "impl" in registry.get_default_config(name) and "impl" not in overrides \
+            and not _has_cuda():
+        overrides["impl"] = "jax"
+    return registry.load(name, config_overrides=overrides or None)
