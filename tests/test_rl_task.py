@@ -19,17 +19,20 @@ class PointState(NamedTuple):
     vel: jax.Array
     reward: jax.Array
     done: jax.Array
+    broken: jax.Array  # the observation is NaN (the dynamics go on)
 
     @property
     def obs(self):
-        return jnp.stack([self.pos, self.vel])
+        return jnp.where(self.broken, jnp.nan, jnp.stack([self.pos, self.vel]))
 
 
 class PointMass:
     """A 1-D point mass pushed by a force in [-1, 1]; reward 1 - pos^2 per step; done once
-    |pos| > BOUND. ``nan_after_done``: observations and rewards become NaN after the end;
-    ``nan_beyond``: NaN once pos exceeds it (before the end); ``nan_reward``: only the reward;
-    ``nan_at_end``: a NaN observation on the step that ends the episode.
+    |pos| > BOUND. A NaN action counts as 0, so NaN observations need not reach the
+    rewards. ``nan_after_done``: observations and rewards become NaN after the end;
+    ``nan_beyond``: the observation is NaN once pos exceeds it; ``nan_reward``: the reward
+    is NaN once pos > 0.3; ``nan_at_end``: a NaN observation on the step that ends the
+    episode.
     """
 
     action_size = 1
@@ -42,23 +45,24 @@ class PointMass:
     def reset(self, key):
         pos = jax.random.uniform(key, (), jnp.float32, -0.5, 0.5)
         zero = jnp.zeros((), jnp.float32)
-        return PointState(pos, zero, zero, zero)
+        return PointState(pos, zero, zero, zero, jnp.asarray(False))
 
     def step(self, state, action):
-        vel = state.vel + 0.2 * action[0]
+        vel = state.vel + 0.2 * jnp.nan_to_num(action[0], nan=0.0)
         pos = state.pos + 0.2 * vel
         reward = 1.0 - pos**2
         if self.nan_after_done:
             pos = jnp.where(state.done > 0, jnp.nan, pos)
             reward = jnp.where(state.done > 0, jnp.nan, reward)
-        if self.nan_beyond is not None:
-            pos = jnp.where(pos > self.nan_beyond, jnp.nan, pos)
         if self.nan_reward:
             reward = jnp.where(pos > 0.3, jnp.nan, reward)
         done = jnp.maximum(state.done, (jnp.abs(pos) > BOUND).astype(jnp.float32))
+        broken = state.broken
+        if self.nan_beyond is not None:
+            broken = broken | (pos > self.nan_beyond)
         if self.nan_at_end:
-            pos = jnp.where(done > state.done, jnp.nan, pos)
-        return PointState(pos, vel, reward, done)
+            broken = broken | (done > state.done)
+        return PointState(pos, vel, reward, done, broken)
 
 
 def reference(env, policy, population, key, num_episodes, length, stats=None, clip=10.0):

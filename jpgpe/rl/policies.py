@@ -100,9 +100,10 @@ def _action_range(size: int, low, high) -> tuple[tuple[float, ...], tuple[float,
 
 
 def _squash(z, low, high):
-    """``tanh(z)`` scaled from [-1, 1] into [low, high] (``tanh(z)`` itself for [-1, 1])."""
+    """``tanh(z)`` scaled from [-1, 1] into [low, high] (``tanh(z)`` itself for [-1, 1]),
+    clipped so that rounding cannot leave [low, high] in ``z``'s dtype."""
     lo, hi = jnp.asarray(low, z.dtype), jnp.asarray(high, z.dtype)
-    return (hi + lo) / 2 + (hi - lo) / 2 * jnp.tanh(z)
+    return jnp.clip((hi + lo) / 2 + (hi - lo) / 2 * jnp.tanh(z), lo, hi)
 
 
 def _dense_init(key, fan_in: int, fan_out: int, dtype) -> dict:
