@@ -119,19 +119,17 @@ class EnvTask:
         ``values``: mean episode returns over ``num_episodes`` episodes whose reset keys,
         split from ``key``, are the same for every member. ``new_state``: ``state``
         merged with the observations of all members and episodes (``()`` unchanged
-        without ``normalize_obs``). Jit-, vmap- and scan-able.
+        without ``normalize_obs``). Jit-, vmap- and scan-able; called outside a trace, it
+        runs compiled (``jax.jit``).
         """
         self._check_batch(params)
         self._check_state(state)
-        returns, acc = self._returns(params, key, state, self.num_episodes)
-        if self.normalize_obs:
-            state = running_stats.merge(state, running_stats.combine(acc))
-        return returns.mean(axis=1), state
+        return self._evaluate_jit(params, key, state)
 
     def __call__(self, params, key) -> jax.Array:
         """Values ``(P,)``, as :meth:`evaluate` from :meth:`init_state` (so no normalisation:
         observations pass unchanged): a fitness ``(params, key) -> values``."""
-        return self._evaluate_jit(params, key, self.init_state())[0]
+        return self.evaluate(params, key, self.init_state())[0]
 
     def evaluate_policy(self, params, key, num_episodes=None, state=None) -> jax.Array:
         """Mean return () of one flat vector ``(num_params,)`` over ``num_episodes``
@@ -183,9 +181,15 @@ class EnvTask:
         over_episodes = jax.vmap(one, in_axes=(None, 0))
         return jax.vmap(over_episodes, in_axes=(0, None))(params, keys)
 
+    def _evaluate(self, params, key, state):
+        returns, acc = self._returns(params, key, state, self.num_episodes)
+        if self.normalize_obs:
+            state = running_stats.merge(state, running_stats.combine(acc))
+        return returns.mean(axis=1), state
+
     @functools.cached_property
     def _evaluate_jit(self):
-        return jax.jit(self.evaluate)
+        return jax.jit(self._evaluate)
 
     @functools.cached_property
     def _policy_jit(self):
