@@ -1,9 +1,12 @@
 """``optimize``: independent runs of a strategy on a fitness function, logged and resumable.
 
-Updates run in chunks: each chunk is one jit-compiled ``lax.scan`` over updates of all runs
-at once (``vmap``, :mod:`jpgpe.loop.steps`). Between chunks the host logs one curve point,
-advances the progress bar and, when asked, writes a checkpoint. Memory does not grow with
-the number of updates: only the logged points are kept.
+Updates run in chunks, one per log point: a chunk is a ``lax.scan`` over updates of all
+runs at once (``vmap``, :mod:`jpgpe.loop.steps`) that ends by writing its point of the
+curves on the device. Chunks run in compiled segments dispatched ahead of the device
+(:mod:`jpgpe.loop.driver`); after each segment the host advances the progress bar and,
+when asked, writes a checkpoint. The compiled programs are reused by later calls with the
+same configuration (:mod:`jpgpe.loop.programs`). Memory does not grow with the number of
+updates: only the logged points are kept.
 """
 from __future__ import annotations
 
@@ -17,7 +20,7 @@ from tqdm.auto import tqdm
 
 from .. import checkpoint as ckpt
 from .. import validation
-from . import checks, keys, layouts, results, steps
+from . import checks, driver, keys, layouts, programs, results, steps
 
 Array = jax.Array
 
@@ -88,56 +91,62 @@ def optimize(strategy, fitness_fn: Callable[[Array], Array], key, *, num_evaluat
     unroll = validation.positive_int("unroll", unroll)
     if resume and checkpoint_path is None:
         raise ValueError("resume=True needs a checkpoint_path")
-    layout = layouts.make_layout(shard, strategy, num_runs)
+    layouts.check_layout(shard, strategy, num_runs, len(jax.local_devices()))
     hp = checks.per_run_hyperparams(strategy, hyperparams, num_runs)
     dtype = strategy.dtype or jnp.result_type(float)
     checks.check_fitness_fn(fitness_fn, strategy.population_size, strategy.num_params, dtype)
     sign = 1.0 if maximize else -1.0
     schedule = checks.schedule(num_evaluations // strategy.population_size, num_log_points)
+    progs = programs.programs(strategy, fitness_fn, sign, shard, num_runs, unroll)
 
     init_keys, run_keys = keys.run_keys(key, num_runs)
-    states = jax.jit(jax.vmap(strategy.init))(init_keys, hp)
-    carry = steps.init_carry(states, run_keys, strategy.num_params, dtype)
-    logs = results.empty_logs(num_runs, len(schedule))
+    carry = steps.init_carry(progs.init(init_keys, hp), run_keys, strategy.num_params, dtype)
+    curves = results.empty_curves(num_runs, len(schedule), dtype)
     saver = _Checkpointer(checkpoint_path, checkpoint_every, len(schedule), dict(
         strategy=repr(strategy), num_runs=num_runs, num_evaluations=num_evaluations,
         num_log_points=num_log_points, maximize=bool(maximize),
         hyperparams={k: [float(x).hex() for x in v] for k, v in zip(hp._fields, hp)},
         key=np.asarray(keys.raw_key(key, num_runs)).tolist()))
-    carry, logs, done = saver.restore(carry, logs) if resume else (carry, logs, 0)
-    carry = layout.place_carry(carry)
+    carry, curves, done = saver.restore(carry, curves) if resume else (carry, curves, 0)
+    carry, curves = progs.layout.place_carry((carry, curves))
 
-    chunk = steps.make_chunk(strategy, fitness_fn, sign, layout, unroll)
-    run_chunk = jax.jit(jax.vmap(chunk, in_axes=(0, None)), static_argnums=1)
     evaluations = np.cumsum(np.asarray(schedule) * strategy.population_size)
     bar = tqdm(total=int(evaluations[-1]), initial=int(evaluations[done - 1]) if done else 0,
                unit="eval", disable=not progress, desc=type(strategy).__name__, leave=False)
-    for i in range(done, len(schedule)):
-        carry, (means, center_values) = run_chunk(carry, schedule[i])
-        results.record(logs, i, sign, means, center_values, carry.best_reward)
-        bar.update(schedule[i] * strategy.population_size)
-        bar.set_postfix(best=f"{sign * np.max(np.asarray(carry.best_reward)):.6g}",
+
+    def on_done(seg: driver.Segment) -> None:
+        bar.update(int(evaluations[seg.stop - 1] - (evaluations[seg.start - 1] if seg.start else 0)))
+        bar.set_postfix(best=f"{sign * np.max(np.asarray(seg.carry.best_reward)):.6g}",
                         refresh=False)
-        saver.after_chunk(i, carry, logs)
+        saver.after_segment(seg.stop, seg.carry, seg.curves)
+
+    carry, curves = driver.run_segments(progs.segment, carry, curves, schedule, done,
+                                        saver.boundary, on_done)
     bar.close()
-    return results.make_result(carry, logs, evaluations, sign, strategy, hp)
+    return results.make_result(carry, curves, evaluations, sign, strategy, hp)
 
 
 class _Checkpointer:
-    """Writes ``(carry, logs)`` every ``every`` chunks and after the last; restores them."""
+    """Writes ``(carry, curves)`` every ``every`` chunks and after the last; restores them."""
 
     def __init__(self, path, every: int, num_chunks: int, fingerprint: dict):
         self.path, self.every, self.num_chunks = path, every, num_chunks
         self.fingerprint = fingerprint
 
-    def restore(self, carry, logs):
-        """``(carry, logs, chunks done)`` from the checkpoint, or the inputs and 0."""
+    def restore(self, carry, curves):
+        """``(carry, curves, chunks done)`` from the checkpoint, or the inputs and 0."""
         if not os.path.exists(self.path):
-            return carry, logs, 0
-        (carry, logs), extra = ckpt.load(self.path, (carry, logs), self.fingerprint)
-        return jax.tree.map(jnp.asarray, carry), logs, int(extra["chunks_done"])
+            return carry, curves, 0
+        (carry, curves), extra = ckpt.load(self.path, (carry, curves), self.fingerprint)
+        carry, curves = jax.tree.map(jnp.asarray, (carry, curves))
+        return carry, curves, int(extra["chunks_done"])
 
-    def after_chunk(self, i: int, carry, logs) -> None:
-        done = i + 1
+    def boundary(self, start: int) -> int:
+        """The first chunk count after ``start`` at which a checkpoint is due."""
+        if self.path is None:
+            return self.num_chunks
+        return min((start // self.every + 1) * self.every, self.num_chunks)
+
+    def after_segment(self, done: int, carry, curves) -> None:
         if self.path is not None and (done % self.every == 0 or done == self.num_chunks):
-            ckpt.save(self.path, (carry, logs), self.fingerprint, {"chunks_done": done})
+            ckpt.save(self.path, (carry, curves), self.fingerprint, {"chunks_done": done})

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 from typing import Any, NamedTuple
 
+import jax.numpy as jnp
 import numpy as np
 
 #: the per-run curves ``optimize`` logs at every point
@@ -40,21 +41,31 @@ class OptimizeResult(NamedTuple):
     hyperparams: Any
 
 
-def empty_logs(num_runs: int, num_points: int) -> dict[str, np.ndarray]:
-    """NaN-filled ``(R, L)`` buffers, one per curve of :data:`CURVES`."""
-    return {name: np.full((num_runs, num_points), np.nan) for name in CURVES}
+class Curves(NamedTuple):
+    """The logged curves while ``optimize`` runs, on the device, in reward units: one
+    ``(L,)`` array per run (``(R, L)`` batched), NaN where no point is logged yet."""
+
+    mean_reward: Any
+    center_reward: Any
+    best_so_far: Any
 
 
-def record(logs: dict, point: int, sign: float, means, center_values, best_rewards) -> None:
-    """Write log point ``point`` (rewards turned back into fitness units by ``sign``)."""
-    logs["mean_reward"][:, point] = sign * np.asarray(means)
-    logs["center_reward"][:, point] = sign * np.asarray(center_values)
-    logs["best_so_far"][:, point] = sign * np.asarray(best_rewards)
+def empty_curves(num_runs: int, num_points: int, dtype) -> Curves:
+    """NaN-filled ``(R, L)`` curves."""
+    return Curves(*(jnp.full((num_runs, num_points), jnp.nan, dtype) for _ in CURVES))
 
 
-def make_result(carry, logs: dict, evaluations: np.ndarray, sign: float, strategy,
+def write_point(curves: Curves, point, mean, center_value, best_reward) -> Curves:
+    """Log point ``point`` of one run (``point`` may be traced)."""
+    return Curves(*(c.at[point].set(v) for c, v in
+                    zip(curves, (mean, center_value, best_reward))))
+
+
+def make_result(carry, curves: Curves, evaluations: np.ndarray, sign: float, strategy,
                 hyperparams) -> OptimizeResult:
-    """The :class:`OptimizeResult` of the final carry and the logged curves."""
+    """The :class:`OptimizeResult` of the final carry and the logged curves (rewards turned
+    back into fitness units by ``sign``)."""
+    logs = {name: sign * np.asarray(c, dtype=np.float64) for name, c in zip(CURVES, curves)}
     return OptimizeResult(
         best_reward=sign * np.asarray(carry.best_reward),
         best_params=np.asarray(carry.best_params),

@@ -4,6 +4,8 @@
 * :func:`bare_loop` -- ``lax.scan`` of that update alone (what the benchmarks time).
 * :func:`make_chunk` -- ``optimize``'s chunk: the update plus best-so-far tracking and the
   non-finite count, scanned, then the value of the search center.
+* :func:`make_segment` -- several chunks in one compiled loop, each writing its log point
+  into the curves on the device (one host round trip per segment, not per chunk).
 """
 from __future__ import annotations
 
@@ -13,6 +15,7 @@ import jax
 import jax.numpy as jnp
 
 from ..strategy import Strategy
+from . import results
 
 Array = jax.Array
 
@@ -113,3 +116,21 @@ def make_chunk(strategy: Strategy, fitness_fn: Callable, sign: float,
         return carry, (means.mean(), sign * center_value)
 
     return chunk
+
+
+def make_segment(chunk: Callable, length: int) -> Callable:
+    """``segment(carry, curves, start, stop) -> (carry, curves)`` for one run.
+
+    Runs chunks ``start, ..., stop - 1`` (``length`` updates each; ``start`` and ``stop``
+    may be traced, so one compilation serves every segment of that chunk length) and writes
+    chunk ``i``'s log point into column ``i`` of ``curves`` (:class:`results.Curves`).
+    """
+    def body(i, pair):
+        carry, curves = pair
+        carry, (mean, center_value) = chunk(carry, length)
+        return carry, results.write_point(curves, i, mean, center_value, carry.best_reward)
+
+    def segment(carry: Carry, curves, start, stop):
+        return jax.lax.fori_loop(start, stop, body, (carry, curves))
+
+    return segment
