@@ -7,6 +7,8 @@
 #   bash benchmarks/gpu_session.sh pendulum     # MJX and analytic rollouts, byte model, unroll sweep
 #   bash benchmarks/gpu_session.sh twin_unroll  # the twin's unroll at the batches of Figs. 7-8
 #                                               # (the TWIN_GPU_UNROLL table of jpgpe/tuning.py)
+#   STOP_AFTER=300 bash benchmarks/gpu_session.sh user_loop  # optimize vs bare loop vs evosax,
+#                                               # then the whole reproduction, timed
 #   FIGS=fig7,fig8 bash benchmarks/gpu_session.sh end_to_end   # full-size reproduction, timed;
 #                                               # again without FIGS (--resume) for the rest
 #
@@ -73,6 +75,11 @@ case "${1:-}" in
         cp "$out/twin_unroll_$1/bench.json" "benchmarks/results/pendulum_twin_unroll_$1-gpu.json"
     done
     ;;
+  user_loop)  # the loop users call (issue 12), then the whole reproduction (STOP_AFTER s)
+    bench user_loop bench_user_loop --no-progress-too
+    T=${T_E2E:-400} bench end_to_end bench_end_to_end --out benchmarks/results/end_to_end-gpu.json \
+      ${STOP_AFTER:+--stop-after $STOP_AFTER}
+    ;;
   end_to_end)  # FIGS=a,b: those figures into a fresh JSON; unset: --resume the rest
     e2e=benchmarks/results/end_to_end-gpu.json
     if [ -n "${FIGS:-}" ]; then
@@ -82,7 +89,7 @@ case "${1:-}" in
         ${STOP_AFTER:+--stop-after $STOP_AFTER}
     fi
     ;;
-  *) echo "usage: bash benchmarks/gpu_session.sh strategies|pendulum|twin_unroll|end_to_end" >&2
+  *) echo "usage: bash benchmarks/gpu_session.sh strategies|pendulum|twin_unroll|user_loop|end_to_end" >&2
      exit 2 ;;
 esac
 # one archive: the lent machine returns only a few files per call
