@@ -31,25 +31,6 @@ def check_budget(strategy: Strategy, num_evaluations) -> int:
     return num_evaluations
 
 
-def check_fitness_fn(fitness_fn: Callable, population_size: int, num_params: int, dtype) -> None:
-    """Check ``fitness_fn`` maps ``(P, n)`` floats to ``(P,)`` real numbers (by ``eval_shape``)."""
-    if not callable(fitness_fn):
-        raise TypeError(f"fitness_fn must be callable, got {type(fitness_fn).__name__}")
-    spec = jax.ShapeDtypeStruct((population_size, num_params), dtype)
-    out = jax.eval_shape(fitness_fn, spec)
-    if not isinstance(out, jax.ShapeDtypeStruct):
-        raise TypeError(
-            f"fitness_fn must return one array of shape ({population_size},), got {type(out).__name__}"
-        )
-    if out.shape != (population_size,):
-        raise ValueError(
-            f"fitness_fn must map a ({population_size}, {num_params}) batch to shape "
-            f"({population_size},) (one reward per parameter vector), got {out.shape}"
-        )
-    if not (jnp.issubdtype(out.dtype, jnp.floating) or jnp.issubdtype(out.dtype, jnp.integer)):
-        raise TypeError(f"fitness_fn must return real numbers (float or int), got dtype {out.dtype}")
-
-
 def per_run_hyperparams(strategy: Strategy, hyperparams, num_runs: int):
     """The hyperparameter NamedTuple with every leaf a float64 ``(num_runs,)`` array."""
     if hyperparams is None:

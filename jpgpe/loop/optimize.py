@@ -20,7 +20,7 @@ from tqdm.auto import tqdm
 
 from .. import checkpoint as ckpt
 from .. import validation
-from . import checks, driver, keys, layouts, programs, results, steps
+from . import checks, driver, fitness, keys, layouts, programs, results, steps
 
 Array = jax.Array
 
@@ -94,17 +94,18 @@ def optimize(strategy, fitness_fn: Callable[[Array], Array], key, *, num_evaluat
     layouts.check_layout(shard, strategy, num_runs, len(jax.local_devices()))
     hp = checks.per_run_hyperparams(strategy, hyperparams, num_runs)
     dtype = strategy.dtype or jnp.result_type(float)
-    checks.check_fitness_fn(fitness_fn, strategy.population_size, strategy.num_params, dtype)
     sign = 1.0 if maximize else -1.0
     schedule = checks.schedule(num_evaluations // strategy.population_size, num_log_points)
     progs = programs.programs(strategy, fitness_fn, sign, shard, num_runs, unroll)
+    fitness.check(progs.fitness, strategy.population_size, strategy.num_params, dtype)
 
     init_keys, run_keys = keys.run_keys(key, num_runs)
-    carry = steps.init_carry(progs.init(init_keys, hp), run_keys, strategy.num_params, dtype)
+    states, fitness_states = progs.init(init_keys, hp)
+    carry = steps.init_carry(states, run_keys, strategy.num_params, dtype, fitness_states)
     curves = results.empty_curves(num_runs, len(schedule), dtype)
     saver = _Checkpointer(checkpoint_path, checkpoint_every, len(schedule), dict(
         strategy=repr(strategy), num_runs=num_runs, num_evaluations=num_evaluations,
-        num_log_points=num_log_points, maximize=bool(maximize),
+        num_log_points=num_log_points, maximize=bool(maximize), fitness=progs.fitness.kind,
         hyperparams={k: [float(x).hex() for x in v] for k, v in zip(hp._fields, hp)},
         key=np.asarray(keys.raw_key(key, num_runs)).tolist()))
     carry, curves, done = saver.restore(carry, curves) if resume else (carry, curves, 0)
@@ -123,7 +124,8 @@ def optimize(strategy, fitness_fn: Callable[[Array], Array], key, *, num_evaluat
     carry, curves = driver.run_segments(progs.segment, carry, curves, schedule, done,
                                         saver.boundary, on_done)
     bar.close()
-    return results.make_result(carry, curves, evaluations, sign, strategy, hp)
+    return results.make_result(carry, curves, evaluations, sign, strategy, hp,
+                               progs.center(carry.state))
 
 
 class _Checkpointer:

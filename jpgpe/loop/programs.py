@@ -12,7 +12,7 @@ from typing import Callable, NamedTuple
 
 import jax
 
-from . import layouts, steps
+from . import fitness, layouts, steps
 
 #: configurations whose programs are kept
 CACHE_SIZE = 32
@@ -22,29 +22,38 @@ class Programs(NamedTuple):
     """The compiled parts of one ``optimize`` configuration.
 
     * ``layout``: the :class:`jpgpe.loop.layouts.Layout`.
-    * ``init(keys, hyperparams) -> states``: the strategy's ``init``, vmapped over runs.
+    * ``fitness``: the :class:`jpgpe.loop.fitness.Fitness`.
+    * ``init(keys, hyperparams) -> (states, fitness states)``: the strategy's ``init`` and
+      the fitness's ``init_state`` (with ``fold_in(key, 1)``), vmapped over runs.
     * ``segment(length, carry, curves, start, stop) -> (carry, curves)``: chunks
       ``start .. stop - 1`` of ``length`` updates (``length`` static, the rest traced),
       vmapped over runs (:func:`jpgpe.loop.steps.make_segment`).
+    * ``center(states) -> (R, n)``: every run's search center.
     """
 
     layout: layouts.Layout
+    fitness: fitness.Fitness
     init: Callable
     segment: Callable
+    center: Callable
 
 
 def build(strategy, fitness_fn: Callable, sign: float, shard, num_runs: int,
           unroll: int) -> Programs:
     """Fresh :class:`Programs` (nothing compiled until first called)."""
     layout = layouts.make_layout(shard, strategy, num_runs)
-    chunk = steps.make_chunk(strategy, fitness_fn, sign, layout, unroll)
+    fit = fitness.as_fitness(fitness_fn)
+    chunk = steps.make_chunk(strategy, fit, sign, layout, unroll)
+
+    def init(key, hyperparams):
+        return strategy.init(key, hyperparams), fit.init_state(jax.random.fold_in(key, 1))
 
     def segment(length, carry, curves, start, stop):
         run = steps.make_segment(chunk, length)
         return jax.vmap(run, in_axes=(0, 0, None, None))(carry, curves, start, stop)
 
-    return Programs(layout, jax.jit(jax.vmap(strategy.init)),
-                    jax.jit(segment, static_argnums=0))
+    return Programs(layout, fit, jax.jit(jax.vmap(init)), jax.jit(segment, static_argnums=0),
+                    jax.jit(jax.vmap(strategy.center)))
 
 
 _cached = functools.lru_cache(maxsize=CACHE_SIZE)(build)

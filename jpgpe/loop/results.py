@@ -1,6 +1,7 @@
 """``optimize``'s logged curves while it runs, and the :class:`OptimizeResult` it returns."""
 from __future__ import annotations
 
+import warnings
 from typing import Any, NamedTuple
 
 import jax.numpy as jnp
@@ -15,7 +16,10 @@ class OptimizeResult(NamedTuple):
 
     Attributes:
       best_reward: ``(R,)`` best sample value per run (the lowest when minimising).
-      best_params: ``(R, n)`` the sample that achieved it.
+      best_params: ``(R, n)`` the sample that achieved it (NaN in a run that never saw a
+        finite value).
+      center_params: ``(R, n)`` every run's final search center, ``strategy.center`` of
+        its final state (for a policy: the parameters to deploy).
       evaluations: ``(L,)`` evaluations per run done at each logged point.
       mean_reward: ``(R, L)`` mean (finite) sample value over the updates since the last point.
       best_so_far: ``(R, L)`` best sample value so far.
@@ -24,12 +28,15 @@ class OptimizeResult(NamedTuple):
       num_nonfinite: ``(R,)`` NaN/inf values returned by the fitness function.
       final_state: the strategy states, batched over runs (leading axis R).
       final_key: ``(R, 2)`` the runs' PRNG keys after the last update.
+      final_fitness_state: a stateful fitness's state after the last update, batched over
+        runs (e.g. an :class:`jpgpe.rl.EnvTask`'s observation statistics); ``()`` otherwise.
       strategy: ``repr`` of the strategy (its static configuration).
       hyperparams: the hyperparameter NamedTuple used, each leaf ``(R,)`` (one per run).
     """
 
     best_reward: np.ndarray
     best_params: np.ndarray
+    center_params: np.ndarray
     evaluations: np.ndarray
     mean_reward: np.ndarray
     best_so_far: np.ndarray
@@ -37,6 +44,7 @@ class OptimizeResult(NamedTuple):
     num_nonfinite: np.ndarray
     final_state: Any
     final_key: np.ndarray
+    final_fitness_state: Any
     strategy: str
     hyperparams: Any
 
@@ -62,13 +70,19 @@ def write_point(curves: Curves, point, mean, center_value, best_reward) -> Curve
 
 
 def make_result(carry, curves: Curves, evaluations: np.ndarray, sign: float, strategy,
-                hyperparams) -> OptimizeResult:
+                hyperparams, center_params) -> OptimizeResult:
     """The :class:`OptimizeResult` of the final carry and the logged curves (rewards turned
     back into fitness units by ``sign``)."""
     logs = {name: sign * np.asarray(c, dtype=np.float64) for name, c in zip(CURVES, curves)}
+    never = ~np.isfinite(np.asarray(carry.best_reward))
+    if never.any():
+        warnings.warn(f"{int(never.sum())} of {never.size} runs saw no finite fitness value "
+                      "(their best_reward is -inf/inf and best_params NaN): check fitness_fn",
+                      RuntimeWarning, stacklevel=3)
     return OptimizeResult(
         best_reward=sign * np.asarray(carry.best_reward),
         best_params=np.asarray(carry.best_params),
+        center_params=np.asarray(center_params),
         evaluations=evaluations,
         mean_reward=logs["mean_reward"],
         best_so_far=logs["best_so_far"],
@@ -76,6 +90,7 @@ def make_result(carry, curves: Curves, evaluations: np.ndarray, sign: float, str
         num_nonfinite=np.asarray(carry.num_nonfinite),
         final_state=carry.state,
         final_key=np.asarray(carry.key),
+        final_fitness_state=carry.fitness_state,
         strategy=repr(strategy),
         hyperparams=hyperparams,
     )

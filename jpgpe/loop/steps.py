@@ -15,28 +15,48 @@ import jax
 import jax.numpy as jnp
 
 from ..strategy import Strategy
-from . import results
+from . import fitness, results
 
 Array = jax.Array
 
 
 def ask_evaluate_tell(strategy: Strategy, fitness_fn: Callable, sign: float = 1.0,
                       layout=None) -> Callable:
-    """``step(state, key) -> (state, population, rewards)`` for one run.
+    """``step(state, key) -> (state, population, rewards)`` for one run of a plain or keyed
+    fitness (what the benchmarks and tests drive); see :func:`update_with_fitness_state`."""
+    fit = fitness.as_fitness(fitness_fn)
+    if fit.kind == "stateful":
+        raise TypeError("ask_evaluate_tell takes a plain or keyed fitness; a stateful one "
+                        "needs update_with_fitness_state")
+    update = update_with_fitness_state(strategy, fit, sign, layout)
 
-    ``rewards = sign · fitness_fn(population)`` are maximised by the strategy. ``layout``
-    (a :class:`jpgpe.loop.layouts.Layout`) places the samples over devices.
+    def step(state, key):
+        state, _, population, rewards = update(state, (), key)
+        return state, population, rewards
+
+    return step
+
+
+def update_with_fitness_state(strategy: Strategy, fit: fitness.Fitness, sign: float = 1.0,
+                              layout=None) -> Callable:
+    """``update(state, fitness_state, key) -> (state, fitness_state, population, rewards)``.
+
+    ``rewards = sign * values`` are maximised by the strategy. A keyed or stateful fitness
+    evaluates with ``fold_in(key, 1)``; the strategy asks with ``key`` itself, so a plain
+    fitness sees exactly the samples it always did. ``layout`` (a
+    :class:`jpgpe.loop.layouts.Layout`) places the samples over devices.
     """
     place_ask = layout.place_ask if layout is not None else (lambda pop, ask: (pop, ask))
     place_values = layout.place_values if layout is not None else (lambda values: values)
 
-    def step(state, key):
+    def update(state, fitness_state, key):
         population, ask_state = place_ask(*strategy.ask(key, state))
-        values = place_values(jnp.asarray(fitness_fn(population)).astype(population.dtype))
-        rewards = sign * values
-        return strategy.tell(state, ask_state, rewards), population, rewards
+        values, fitness_state = fit.evaluate(population, jax.random.fold_in(key, 1),
+                                             fitness_state)
+        rewards = sign * place_values(jnp.asarray(values).astype(population.dtype))
+        return strategy.tell(state, ask_state, rewards), fitness_state, population, rewards
 
-    return step
+    return update
 
 
 def bare_loop(strategy: Strategy, fitness_fn: Callable, num_updates: int,
@@ -65,21 +85,24 @@ class Carry(NamedTuple):
     best_reward: Array
     best_params: Array
     num_nonfinite: Array
+    fitness_state: Any = ()
 
 
-def init_carry(states, keys: Array, num_params: int, dtype) -> Carry:
-    """The carry of R runs before their first update."""
+def init_carry(states, keys: Array, num_params: int, dtype, fitness_states=()) -> Carry:
+    """The carry of R runs before their first update (``best_params`` NaN until a finite
+    reward is seen)."""
     num_runs = keys.shape[0]
     return Carry(
         state=states,
         key=keys,
         best_reward=jnp.full((num_runs,), -jnp.inf, dtype),
-        best_params=jnp.zeros((num_runs, num_params), dtype),
+        best_params=jnp.full((num_runs, num_params), jnp.nan, dtype),
         num_nonfinite=jnp.zeros((num_runs,), jnp.int32),
+        fitness_state=fitness_states,
     )
 
 
-def _track(carry: Carry, state, key, population, rewards):
+def _track(carry: Carry, state, fitness_state, key, population, rewards):
     """The next carry, and the mean of this update's finite rewards."""
     finite = jnp.isfinite(rewards)
     ranked = jnp.where(finite, rewards, -jnp.inf)
@@ -92,27 +115,34 @@ def _track(carry: Carry, state, key, population, rewards):
         best_reward=jnp.where(better, ranked[i], carry.best_reward),
         best_params=jnp.where(better, population[i], carry.best_params),
         num_nonfinite=carry.num_nonfinite + (~finite).sum(dtype=jnp.int32),
+        fitness_state=fitness_state,
     ), mean
 
 
-def make_chunk(strategy: Strategy, fitness_fn: Callable, sign: float,
-               layout=None, unroll: int = 1) -> Callable:
+def make_chunk(strategy: Strategy, fitness_fn, sign: float, layout=None,
+               unroll: int = 1) -> Callable:
     """``chunk(carry, length) -> (carry, (mean reward, center value))`` for one run.
 
-    ``length`` updates run in one ``lax.scan`` (``unroll`` per loop iteration); the
-    center's value (``sign``-adjusted, i.e. a reward) is one extra, uncounted evaluation.
+    ``fitness_fn`` of any kind (:mod:`jpgpe.loop.fitness`). ``length`` updates run in one
+    ``lax.scan`` (``unroll`` per loop iteration); the center's value (``sign``-adjusted,
+    i.e. a reward) is one extra, uncounted evaluation, with ``fold_in(key, 2)`` and without
+    keeping the fitness state it returns.
     """
-    step = ask_evaluate_tell(strategy, fitness_fn, sign, layout)
+    fit = fitness_fn if isinstance(fitness_fn, fitness.Fitness) else fitness.as_fitness(fitness_fn)
+    step = update_with_fitness_state(strategy, fit, sign, layout)
 
     def update(carry: Carry, _):
         key, key_ask = jax.random.split(carry.key)
-        state, population, rewards = step(carry.state, key_ask)
-        return _track(carry, state, key, population, rewards)
+        state, fitness_state, population, rewards = step(carry.state, carry.fitness_state,
+                                                         key_ask)
+        return _track(carry, state, fitness_state, key, population, rewards)
 
     def chunk(carry: Carry, length: int):
         carry, means = jax.lax.scan(update, carry, None, length=length, unroll=unroll)
         center = strategy.center(carry.state)
-        center_value = jnp.asarray(fitness_fn(center[None]))[0].astype(center.dtype)
+        values, _ = fit.evaluate(center[None], jax.random.fold_in(carry.key, 2),
+                                 carry.fitness_state)
+        center_value = jnp.asarray(values)[0].astype(center.dtype)
         return carry, (means.mean(), sign * center_value)
 
     return chunk
