@@ -67,7 +67,9 @@ def load(path: str, like, fingerprint: dict):
             header = json.loads(str(data["__header__"]))
             leaves = [data[f"leaf_{i}"] for i in range(len(header["leaves"]))]
     except (OSError, KeyError, ValueError, zipfile.BadZipFile, json.JSONDecodeError) as err:
-        raise CheckpointError(f"checkpoint {path!r} is corrupt or not a jpgpe checkpoint: {err}") from None
+        raise CheckpointError(f"checkpoint {path!r} is corrupt or not a jpgpe checkpoint "
+                              f"({type(err).__name__} while reading it); delete it or choose "
+                              "another checkpoint path to start afresh") from None
     saved = header["fingerprint"]
     if saved != fingerprint:
         diffs = [
@@ -77,7 +79,8 @@ def load(path: str, like, fingerprint: dict):
         ]
         raise CheckpointError(
             f"checkpoint {path!r} belongs to a different run ({'; '.join(diffs)}); "
-            "delete it or choose another checkpoint path to start afresh"
+            "delete it or choose another checkpoint path to start afresh (to run a finished "
+            "run further, pass its result as optimize(..., warm_start=result))"
         )
     like_leaves, treedef = jax.tree.flatten(like)
     if header["treedef"] != str(treedef) or header["leaves"] != _describe_leaves(like_leaves):

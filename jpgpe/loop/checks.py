@@ -56,3 +56,24 @@ def schedule(num_updates: int, num_log_points: int) -> list[int]:
     length = math.ceil(num_updates / points)
     full, rest = divmod(num_updates, length)
     return [length] * full + ([rest] if rest else [])
+
+
+def with_known_optimum(strategy: Strategy, hyperparams, known_optimum, sign: float):
+    """``hyperparams`` with ``max_reward = sign * known_optimum`` (per run).
+
+    ``known_optimum`` is in the fitness function's own units: the maximum when maximising,
+    the minimum when minimising (the strategy maximises ``sign * fitness``, so its
+    ``max_reward`` is ``sign`` times it). None leaves ``hyperparams`` as they are.
+    """
+    if known_optimum is None:
+        return hyperparams
+    if "max_reward" not in hyperparams._fields:
+        raise ValueError(f"known_optimum needs a strategy with reward normalisation "
+                         f"(max_reward); {type(strategy).__name__} has none")
+    if not np.all(np.isnan(hyperparams.max_reward)):
+        raise ValueError("give the known optimum once: known_optimum= (in fitness units) or "
+                         "the strategy's max_reward (in its maximised reward units), not both")
+    value = np.broadcast_to(np.asarray(known_optimum, np.float64), hyperparams.max_reward.shape)
+    if not np.all(np.isfinite(value)):
+        raise ValueError(f"known_optimum must be finite, got {known_optimum!r}")
+    return hyperparams._replace(max_reward=sign * value)

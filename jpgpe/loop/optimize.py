@@ -16,11 +16,11 @@ from typing import Callable
 import jax
 import jax.numpy as jnp
 import numpy as np
-from tqdm.auto import tqdm
 
 from .. import checkpoint as ckpt
 from .. import validation
-from . import checks, driver, fitness, keys, layouts, programs, results, steps
+from . import checks, driver, fitness, keys, layouts, programs, results, steps, warm
+from . import progress as progress_bar
 
 Array = jax.Array
 
@@ -29,8 +29,8 @@ def optimize(strategy, fitness_fn: Callable[[Array], Array], key, *, num_evaluat
              num_runs: int = 1, maximize: bool = True, hyperparams=None,
              num_log_points: int = 200, progress: bool = True,
              checkpoint_path: str | None = None, checkpoint_every: int = 10,
-             resume: bool = False, shard: str | None = None,
-             unroll: int = 1) -> results.OptimizeResult:
+             resume: bool = False, shard: str | None = None, unroll: int = 1,
+             known_optimum=None, warm_start=None) -> results.OptimizeResult:
     """Run ``num_runs`` independent optimisations of ``fitness_fn`` with ``strategy``.
 
     Args:
@@ -59,6 +59,15 @@ def optimize(strategy, fitness_fn: Callable[[Array], Array], key, *, num_evaluat
         device up to float rounding). See :mod:`jpgpe.loop.layouts`.
       unroll: updates per iteration of the compiled loop (``lax.scan``'s ``unroll``;
         static); the same results up to float rounding where XLA fuses differently.
+      known_optimum: the best attainable fitness value in the fitness function's units (the
+        maximum when maximising, the minimum when minimising; a scalar or one per run): the
+        known m of the paper's reward normalisation (Sec. II-G). Sets the strategy's
+        ``max_reward`` (which is in its maximised units, ``sign * fitness``).
+      warm_start: the :class:`OptimizeResult` of an earlier call of this strategy with
+        ``num_runs`` runs: the runs continue from its final states, keys, best values and
+        fitness state, with its hyperparameters unless ``hyperparams`` is given, for
+        ``num_evaluations`` more evaluations (``evaluations`` counts on from its last;
+        extending a finished run gives the states one longer call would have).
 
     Returns:
       An :class:`OptimizeResult`. ``L = min(num_log_points, updates)`` points are logged;
@@ -92,33 +101,33 @@ def optimize(strategy, fitness_fn: Callable[[Array], Array], key, *, num_evaluat
     if resume and checkpoint_path is None:
         raise ValueError("resume=True needs a checkpoint_path")
     layouts.check_layout(shard, strategy, num_runs, len(jax.local_devices()))
-    hp = checks.per_run_hyperparams(strategy, hyperparams, num_runs)
-    dtype = strategy.dtype or jnp.result_type(float)
+    if warm_start is not None:
+        warm.check(warm_start, strategy, num_runs, maximize)
+        hyperparams = warm_start.hyperparams if hyperparams is None else hyperparams
     sign = 1.0 if maximize else -1.0
+    hp = checks.with_known_optimum(strategy, checks.per_run_hyperparams(
+        strategy, hyperparams, num_runs), known_optimum, sign)
+    dtype = strategy.dtype or jnp.result_type(float)
     schedule = checks.schedule(num_evaluations // strategy.population_size, num_log_points)
     progs = programs.programs(strategy, fitness_fn, sign, shard, num_runs, unroll)
     fitness.check(progs.fitness, strategy.population_size, strategy.num_params, dtype)
 
-    init_keys, run_keys = keys.run_keys(key, num_runs)
-    states, fitness_states = progs.init(init_keys, hp)
-    carry = steps.init_carry(states, run_keys, strategy.num_params, dtype, fitness_states)
+    carry = _first_carry(progs, strategy, key, num_runs, hp, dtype, warm_start, sign)
     curves = results.empty_curves(num_runs, len(schedule), dtype)
-    saver = _Checkpointer(checkpoint_path, checkpoint_every, len(schedule), dict(
-        strategy=repr(strategy), num_runs=num_runs, num_evaluations=num_evaluations,
-        num_log_points=num_log_points, maximize=bool(maximize), fitness=progs.fitness.kind,
-        hyperparams={k: [float(x).hex() for x in v] for k, v in zip(hp._fields, hp)},
-        key=np.asarray(keys.raw_key(key, num_runs)).tolist()))
+    saver = _Checkpointer(checkpoint_path, checkpoint_every, len(schedule), _fingerprint(
+        strategy, progs, key, hp, warm_start, num_runs=num_runs, maximize=bool(maximize),
+        num_evaluations=num_evaluations, num_log_points=num_log_points))
     carry, curves, done = saver.restore(carry, curves) if resume else (carry, curves, 0)
     carry, curves = progs.layout.place_carry((carry, curves))
 
-    evaluations = np.cumsum(np.asarray(schedule) * strategy.population_size)
-    bar = tqdm(total=int(evaluations[-1]), initial=int(evaluations[done - 1]) if done else 0,
-               unit="eval", disable=not progress, desc=type(strategy).__name__, leave=False)
+    before = warm.evaluations_done(warm_start)
+    evaluations = before + np.cumsum(np.asarray(schedule) * strategy.population_size)
+    bar = progress_bar.Progress(type(strategy).__name__, evaluations,
+                                int(evaluations[done - 1]) if done else before, sign,
+                                progress, checkpoint_path if done else None)
 
     def on_done(seg: driver.Segment) -> None:
-        bar.update(int(evaluations[seg.stop - 1] - (evaluations[seg.start - 1] if seg.start else 0)))
-        bar.set_postfix(best=f"{sign * np.max(np.asarray(seg.carry.best_reward)):.6g}",
-                        refresh=False)
+        bar.advance(seg.stop, seg.carry.best_reward)
         saver.after_segment(seg.stop, seg.carry, seg.curves)
 
     carry, curves = driver.run_segments(progs.segment, carry, curves, schedule, done,
@@ -126,6 +135,24 @@ def optimize(strategy, fitness_fn: Callable[[Array], Array], key, *, num_evaluat
     bar.close()
     return results.make_result(carry, curves, evaluations, sign, strategy, hp,
                                progs.center(carry.state))
+
+
+def _first_carry(progs, strategy, key, num_runs, hp, dtype, warm_start, sign):
+    """The carry before this call's first update: fresh runs, or a warm start's end."""
+    if warm_start is not None:
+        return warm.carry_from(warm_start, sign, dtype)
+    init_keys, run_keys = keys.run_keys(key, num_runs)
+    states, fitness_states = progs.init(init_keys, hp)
+    return steps.init_carry(states, run_keys, strategy.num_params, dtype, fitness_states)
+
+
+def _fingerprint(strategy, progs, key, hp, warm_start, **sizes) -> dict:
+    """What a checkpoint must match to be resumed by this call."""
+    return dict(
+        strategy=repr(strategy), fitness=progs.fitness.kind, **sizes,
+        hyperparams={k: [float(x).hex() for x in v] for k, v in zip(hp._fields, hp)},
+        key=np.asarray(keys.raw_key(key, sizes["num_runs"])).tolist(),
+        warm_start=None if warm_start is None else np.asarray(warm_start.final_key).tolist())
 
 
 class _Checkpointer:

@@ -31,6 +31,7 @@ class OptimizeResult(NamedTuple):
       final_fitness_state: a stateful fitness's state after the last update, batched over
         runs (e.g. an :class:`jpgpe.rl.EnvTask`'s observation statistics); ``()`` otherwise.
       strategy: ``repr`` of the strategy (its static configuration).
+      maximize: the ``maximize`` of the call.
       hyperparams: the hyperparameter NamedTuple used, each leaf ``(R,)`` (one per run).
     """
 
@@ -47,6 +48,7 @@ class OptimizeResult(NamedTuple):
     final_fitness_state: Any
     strategy: str
     hyperparams: Any
+    maximize: bool = True
 
 
 class Curves(NamedTuple):
@@ -93,4 +95,5 @@ def make_result(carry, curves: Curves, evaluations: np.ndarray, sign: float, str
         final_fitness_state=carry.fitness_state,
         strategy=repr(strategy),
         hyperparams=hyperparams,
+        maximize=bool(sign > 0),
     )

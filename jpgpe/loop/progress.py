@@ -1,0 +1,36 @@
+"""``optimize``'s progress bar: evaluations per run and the best value over all runs."""
+from __future__ import annotations
+
+import sys
+
+import numpy as np
+from tqdm.auto import tqdm
+
+
+class Progress:
+    """A tqdm bar over one call's evaluations per run, advanced segment by segment.
+
+    ``evaluations[i]`` is the count after chunk ``i`` (counting a warm start's earlier
+    ones); ``first`` the count before the first chunk this call runs (a resume or a warm
+    start starts there, and the bar says so).
+    """
+
+    def __init__(self, name: str, evaluations: np.ndarray, first: int, sign: float,
+                 enabled: bool, resumed_from: str | None = None):
+        self.evaluations, self.sign, self.last = evaluations, sign, first
+        self.bar = tqdm(total=int(evaluations[-1]), initial=first, unit="eval",
+                        disable=not enabled, desc=name, leave=False)
+        if resumed_from is not None and enabled:
+            self.bar.write(f"{name}: resumed at {first} evaluations per run from "
+                           f"{resumed_from}", file=sys.stderr)
+
+    def advance(self, stop: int, best_rewards) -> None:
+        """Chunks up to ``stop`` are done; ``best_rewards`` the runs' best rewards."""
+        now = int(self.evaluations[stop - 1])
+        self.bar.update(now - self.last)
+        self.last = now
+        self.bar.set_postfix(best=f"{self.sign * np.max(np.asarray(best_rewards)):.6g}",
+                             refresh=False)
+
+    def close(self) -> None:
+        self.bar.close()
