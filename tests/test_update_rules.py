@@ -1,0 +1,366 @@
+"""One PGPE-family update against hand-computed numbers and an independent NumPy reference.
+
+Every case runs in float64 with a negative σ/π factor, for each value of the two switches
+that act on it: ``sigma_positive_only`` (σ moved only by samples with a positive factor) and
+``min_factor`` (the floor of the factor: −1 by default, −∞, or a value in between). The
+paths covered are the fused kernel (symmetric, K = 1 or one pair), the dense kernel
+(symmetric with several pairs, or a non-default optax step) and baseline sampling (K = 1
+and MPGPE's exact responsibilities). The reference below is written from
+docs/ALGORITHMS.md ("One update"), loop by loop, without any of jpgpe's code.
+"""
+from __future__ import annotations
+
+import math
+import zlib
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import optax
+import pytest
+
+import jpgpe
+from jpgpe import normalization as norm
+from jpgpe.distributions import Mixture
+from jpgpe.mixture_pgpe import BaselineAsk, SymmetricAsk
+
+FLOORS = {"default": None, "none": -math.inf, "half": -0.5}
+
+
+def x64():
+    return jax.enable_x64(True)
+
+
+# ------------------------------------------------------------------ the reference
+
+def reference_update(w, mu, sd, draws, comps, r, *, symmetric, exact, baseline, best_prev,
+                     first, lr, normalize=True, positive_only=True, min_factor=-1.0,
+                     max_reward=None, decay=0.9, min_std=1e-8, min_weight=1e-6):
+    """One update by the rules of docs/ALGORITHMS.md, in plain NumPy loops.
+
+    ``draws`` are the perturbations ε (symmetric, ``(P, n)``) or the samples θ (baseline,
+    ``(S, n)``); ``comps`` the chosen components. Returns ``(w, mu, sd, baseline, best)``.
+    """
+    w, mu, sd = (np.array(a, np.float64) for a in (w, mu, sd))
+    r = np.asarray(r, np.float64)
+    K, n = mu.shape
+    best = max(best_prev, r.max())
+    m = best if max_reward is None else max_reward
+    b = r.mean() if first else baseline
+
+    def ratio(num, den):
+        return num / den if den > 0 else 0.0
+
+    g_mu, g_sd, g_w = np.zeros((K, n)), np.zeros((K, n)), np.zeros((K, n))
+    if symmetric:
+        P = len(r) // 2
+        for p in range(P):
+            rp, rm = r[p], r[P + p]
+            if normalize:
+                f_mu = ratio(rp - rm, 2 * m - rp - rm)
+                f = ratio((rp + rm) / 2 - b, m - b)
+            else:
+                f_mu, f = (rp - rm) / 2, (rp + rm) / 2 - b
+            f = max(f, min_factor)
+            f_sd = max(f, 0.0) if positive_only else f
+            for i in range(n):
+                k, e = comps[p, i], draws[p, i]
+                g_mu[k, i] += f_mu * e / P
+                g_sd[k, i] += f_sd * (e * e - sd[k, i] ** 2) / sd[k, i] / P
+                g_w[k, i] += f / P
+    else:
+        S = len(r)
+        for s in range(S):
+            f = ratio(r[s] - b, m - b) if normalize else r[s] - b
+            f = max(f, min_factor)
+            f_sd = max(f, 0.0) if positive_only else f
+            for i in range(n):
+                theta = draws[s, i]
+                if exact:
+                    dens = np.array([w[k, i] * math.exp(-0.5 * ((theta - mu[k, i]) / sd[k, i]) ** 2)
+                                     / sd[k, i] for k in range(K)])
+                    resp = dens / dens.sum()
+                else:
+                    resp = np.eye(K)[comps[s, i]]
+                for k in range(K):
+                    d = theta - mu[k, i]
+                    g_mu[k, i] += f * resp[k] * d / S
+                    g_sd[k, i] += f_sd * resp[k] * (d * d - sd[k, i] ** 2) / sd[k, i] / S
+                    g_w[k, i] += f * resp[k] / S
+    new = []
+    for old, g, a in ((mu, g_mu, lr["mu"]), (sd, g_sd, lr["sigma"]), (w, g_w, lr["pi"])):
+        stepped = old + a * g
+        new.append(np.where(np.isfinite(stepped), stepped, old))
+    mu2, sd2, w2 = new
+    sd2 = np.maximum(sd2, min_std)
+    w2 = np.maximum(w2, min_weight)
+    w2 = w2 / w2.sum(0)
+    return w2, mu2, sd2, decay * b + (1 - decay) * r.mean(), best
+
+
+# ------------------------------------------------------------------ helpers
+
+def state_with(s, mixture, *, baseline, best, num_updates, min_factor=None):
+    """``s``'s fresh float64 state with the given mixture and statistics."""
+    state = s.init(jax.random.key(0))
+    hp = state.hyperparams
+    if min_factor is not None:
+        hp = hp._replace(min_factor=jnp.asarray(min_factor, jnp.float64))
+    mixture = Mixture(*(jnp.asarray(a, jnp.float64) for a in mixture))
+    return state._replace(mixture=mixture, baseline=jnp.asarray(baseline, jnp.float64),
+                          best_reward=jnp.asarray(best, jnp.float64),
+                          num_updates=jnp.asarray(num_updates, jnp.int32),
+                          opt_state=s.optimizer.init({"weights": mixture.weights,
+                                                      "means": mixture.means,
+                                                      "stds": mixture.stds}),
+                          hyperparams=hp)
+
+
+def symmetric_ask(mixture, eps, comps):
+    """A hand-made SymmetricAsk for perturbations ``eps`` about components ``comps``."""
+    eps, comps = np.asarray(eps, np.float64), np.asarray(comps, np.int32)
+    pick = lambda a: jnp.asarray(np.take_along_axis(np.asarray(a), comps, axis=0))  # noqa: E731
+    return SymmetricAsk(jnp.asarray(eps), jnp.asarray(comps), Mixture(*(pick(a) for a in mixture)))
+
+
+def floor_value(strategy_default, name):
+    return strategy_default if FLOORS[name] is None else FLOORS[name]
+
+
+# ------------------------------------------------------------------ hand-computed cases
+#
+# PGPE, n = 2, one pair: μ = (0.5, −1), σ = (1, 2), ε = (0.5, 3), b = 2, best seen 4,
+# r⁺ = −3, r⁻ = −5, so m = 4, f_μ = 2/16 = 0.125 and f = (−4 − 2)/(4 − 2) = −3.
+# (ε² − σ²)/σ = (−0.75, 2.5); α_μ = α_σ = 0.2.
+#   μ' = μ + 0.2 · 0.125 · ε = (0.5125, −0.925) in every case;
+#   σ' = σ − 0.2 · f_used · (−0.75, 2.5)   (f_used = 0 when sigma_positive_only):
+PGPE_SIGMA = {
+    (True, "default"): [1.0, 2.0], (True, "none"): [1.0, 2.0], (True, "half"): [1.0, 2.0],
+    (False, "default"): [1.15, 1.5],    # f floored at −1
+    (False, "none"): [1.45, 0.5],       # f = −3
+    (False, "half"): [1.075, 1.75],     # f floored at −0.5
+}
+
+
+@pytest.mark.parametrize("positive_only", [True, False])
+@pytest.mark.parametrize("dense", [False, True])
+def test_pgpe_symmetric_update_by_hand(positive_only, dense):
+    with x64():
+        s = jpgpe.PGPE(2, (-1.0, 1.0), sigma_positive_only=positive_only, dtype=jnp.float64,
+                       optimizer=optax.sgd(1.0) if dense else None)
+        assert s.fused is not dense
+        mix = ([[1.0, 1.0]], [[0.5, -1.0]], [[1.0, 2.0]])
+        ask = symmetric_ask(mix, [[0.5, 3.0]], [[0, 0]])
+        tell = jax.jit(s.tell)
+        for name in FLOORS:
+            state = state_with(s, mix, baseline=2.0, best=4.0, num_updates=5,
+                               min_factor=FLOORS[name])
+            new = tell(state, ask, jnp.array([-3.0, -5.0]))
+            np.testing.assert_allclose(new.mixture.means, [[0.5125, -0.925]], rtol=1e-14)
+            np.testing.assert_allclose(new.mixture.stds, [PGPE_SIGMA[positive_only, name]],
+                                       rtol=1e-14, err_msg=name)
+            np.testing.assert_array_equal(new.mixture.weights, [[1.0, 1.0]])
+            assert float(new.baseline) == pytest.approx(0.9 * 2.0 + 0.1 * -4.0, rel=1e-14)
+            assert float(new.best_reward) == 4.0 and int(new.num_updates) == 6
+
+
+# SyS-MPGPE, n = 1, K = 2, one pair choosing component 1: π = (0.5, 0.5), μ = (−1, 1),
+# σ = (1, 1), ε = 0.5, same rewards and statistics (f = −3, f_μ = 0.125), α_π = 0.1.
+#   μ₁' = 1 + 0.2 · 0.125 · 0.5 = 1.0125;  σ₁' = 1 + 0.2 · f_used · 0.75;
+#   π₁ = 0.5 + 0.1 · f_floored, then both renormalised; component 0 keeps μ and σ.
+SYS_SIGMA = {(True, n): 1.0 for n in FLOORS} | {
+    (False, "default"): 1.15, (False, "none"): 1.45, (False, "half"): 1.075}
+SYS_PI1 = {"default": 0.4, "none": 0.2, "half": 0.45}   # before renormalisation
+
+
+@pytest.mark.parametrize("positive_only", [True, False])
+@pytest.mark.parametrize("num_pairs", [1, 2])
+def test_sys_mpgpe_update_by_hand(positive_only, num_pairs):
+    """One pair takes the fused kernel; two identical pairs (the dense kernel, averaged over
+    pairs) must give the same step."""
+    with x64():
+        s = jpgpe.SysMPGPE(1, (-1.0, 1.0), num_components=2, num_pairs=num_pairs,
+                           sigma_positive_only=positive_only, dtype=jnp.float64)
+        assert s.fused is (num_pairs == 1)
+        mix = ([[0.5], [0.5]], [[-1.0], [1.0]], [[1.0], [1.0]])
+        ask = symmetric_ask(mix, [[0.5]] * num_pairs, [[1]] * num_pairs)
+        rewards = jnp.array([-3.0] * num_pairs + [-5.0] * num_pairs)
+        tell = jax.jit(s.tell)
+        for name in FLOORS:
+            state = state_with(s, mix, baseline=2.0, best=4.0, num_updates=5,
+                               min_factor=FLOORS[name])
+            new = tell(state, ask, rewards)
+            np.testing.assert_allclose(new.mixture.means, [[-1.0], [1.0125]], rtol=1e-14)
+            np.testing.assert_allclose(new.mixture.stds, [[1.0], [SYS_SIGMA[positive_only, name]]],
+                                       rtol=1e-14, err_msg=name)
+            pi1 = SYS_PI1[name]
+            np.testing.assert_allclose(new.mixture.weights, [[0.5 / (0.5 + pi1)], [pi1 / (0.5 + pi1)]],
+                                       rtol=1e-14, err_msg=name)
+
+
+# MPGPE, n = 1, K = 2, one sample θ = 0 half-way between μ = (−1, 1) with σ = (2, 2) and
+# π = (0.5, 0.5), so l = (0.5, 0.5). r = −4, b = 2, best seen 4: f = (−4 − 2)/(4 − 2) = −3.
+# Baseline sampling floors the one factor f, which the μ step uses as well:
+#   μ' = μ + 0.2 · f_floored · 0.5 · (θ − μ) = μ + 0.1 · f_floored · (1, −1);
+#   σ' = 2 + 0.2 · f_used · 0.5 · ((θ − μ)² − σ²)/σ = 2 − 0.15 · f_used.
+MPGPE_MU1 = {"default": 1.1, "none": 1.3, "half": 1.05}
+MPGPE_SIGMA = {(True, n): 2.0 for n in FLOORS} | {
+    (False, "default"): 2.15, (False, "none"): 2.45, (False, "half"): 2.075}
+
+
+@pytest.mark.parametrize("positive_only", [True, False])
+def test_mpgpe_update_by_hand(positive_only):
+    with x64():
+        s = jpgpe.MPGPE(1, (-1.0, 1.0), num_components=2, sigma_positive_only=positive_only,
+                        dtype=jnp.float64)
+        mix = ([[0.5], [0.5]], [[-1.0], [1.0]], [[2.0], [2.0]])
+        ask = BaselineAsk(jnp.zeros((1, 1)), jnp.zeros((1, 1), jnp.int32))
+        tell = jax.jit(s.tell)
+        for name in FLOORS:
+            state = state_with(s, mix, baseline=2.0, best=4.0, num_updates=5,
+                               min_factor=FLOORS[name])
+            new = tell(state, ask, jnp.array([-4.0]))
+            mu1 = MPGPE_MU1[name]
+            np.testing.assert_allclose(new.mixture.means, [[-mu1], [mu1]], rtol=1e-14, err_msg=name)
+            sd = MPGPE_SIGMA[positive_only, name]
+            np.testing.assert_allclose(new.mixture.stds, [[sd], [sd]], rtol=1e-14, err_msg=name)
+            np.testing.assert_allclose(new.mixture.weights, [[0.5], [0.5]], rtol=1e-14)
+
+
+def test_first_update_moves_only_the_means():
+    """No baseline yet: b is the batch mean, so f = 0 and only the μ step is taken."""
+    with x64():
+        s = jpgpe.SysMPGPE(1, (-1.0, 1.0), num_components=2, sigma_positive_only=False,
+                           dtype=jnp.float64)
+        mix = ([[0.5], [0.5]], [[-1.0], [1.0]], [[1.0], [1.0]])
+        state = state_with(s, mix, baseline=123.0, best=-np.inf, num_updates=0)
+        new = jax.jit(s.tell)(state, symmetric_ask(mix, [[0.5]], [[1]]), jnp.array([3.0, 1.0]))
+        # m = 3 (this batch), f_μ = 2/(6 − 4) = 1: μ₁' = 1 + 0.2 · 0.5
+        np.testing.assert_allclose(new.mixture.means, [[-1.0], [1.1]], rtol=1e-14)
+        np.testing.assert_allclose(new.mixture.stds, [[1.0], [1.0]], rtol=1e-14)
+        np.testing.assert_allclose(new.mixture.weights, [[0.5], [0.5]], rtol=1e-14)
+        assert float(new.baseline) == pytest.approx(2.0, rel=1e-14)  # 0.9 · 2 + 0.1 · 2
+        assert float(new.best_reward) == 3.0
+
+
+# ------------------------------------------------------------------ random cases vs the reference
+
+CASES = {  # name -> (constructor kwargs, symmetric, exact)
+    "PGPE fused": (dict(num_components=1, num_pairs=3), True, False),
+    "PGPE dense": (dict(num_components=1, num_pairs=3, optimizer=optax.sgd(1.0)), True, False),
+    "SysMPGPE fused": (dict(num_components=3, num_pairs=1), True, False),
+    "SysMPGPE dense": (dict(num_components=3, num_pairs=4), True, False),
+    "PGPE baseline": (dict(num_components=1, sampling="baseline", num_samples=3), False, False),
+    "MPGPE": (dict(num_components=3, sampling="baseline", num_samples=3), False, True),
+    "simplified baseline": (dict(num_components=3, sampling="baseline", num_samples=3,
+                                 responsibilities="simplified"), False, False),
+}
+SWITCHES = [(True, True, None), (False, True, None), (True, False, None), (False, False, None),
+            (False, True, 0.5)]  # (sigma_positive_only, normalize, max_reward)
+
+
+@pytest.mark.parametrize("switches", SWITCHES, ids=lambda v: "spo%d-norm%d-max%s" % v)
+@pytest.mark.parametrize("case", sorted(CASES))
+def test_update_equals_the_reference(case, switches):
+    kwargs, symmetric, exact = CASES[case]
+    positive_only, normalize, max_reward = switches
+    n = 4
+    with x64():
+        s = jpgpe.MixturePGPE(n, (-2.0, 2.0), lr_mu=0.3, lr_sigma=0.25, lr_pi=0.2,
+                              sigma_positive_only=positive_only, normalize=normalize,
+                              max_reward=max_reward, dtype=jnp.float64, **kwargs)
+        K = s.num_components
+        rng = np.random.default_rng(zlib.crc32(repr((case, switches)).encode()))
+        w = rng.uniform(0.1, 1.0, (K, n))
+        mix = (w / w.sum(0), rng.normal(0.0, 1.0, (K, n)), rng.uniform(0.3, 1.5, (K, n)))
+        ask_fn, tell = jax.jit(s.ask), jax.jit(s.tell)
+        default_floor = -1.0 if normalize else -math.inf
+        rows = s.num_pairs if symmetric else s.num_samples
+        for trial, name in enumerate(FLOORS):
+            state = state_with(s, mix, baseline=-1.0, best=0.3, num_updates=7,
+                               min_factor=FLOORS[name])
+            pop, ask = ask_fn(jax.random.key(trial), state)
+            # m = 0.3 (or the known 0.5) and b = -1: a reward of -5 gives a factor below -1
+            # (-2.6 normalised, -4 not), -1.3 one in (-1, 0) (-0.2 and -0.3)
+            r = rng.uniform(-6.0, 0.2, s.population_size)
+            r[0] = (-5.0, -1.3, -5.0)[trial]
+            r[min(1, rows - 1)] = (-1.3, -5.0, -1.3)[trial] if rows > 1 else r[0]
+            if symmetric:
+                k = min(2, rows)
+                r[rows:rows + k] = r[:k]  # the first pairs' mean is that value
+            new = tell(state, ask, jnp.asarray(r))
+            draws = ask.perturbations if symmetric else ask.samples
+            want = reference_update(
+                *mix, np.asarray(draws), np.asarray(ask.components), r, symmetric=symmetric,
+                exact=exact, baseline=-1.0, best_prev=0.3, first=False,
+                lr=dict(mu=0.3, sigma=0.25, pi=0.2), normalize=normalize,
+                positive_only=positive_only, min_factor=floor_value(default_floor, name),
+                max_reward=max_reward)
+            got = (new.mixture.weights, new.mixture.means, new.mixture.stds, new.baseline,
+                   new.best_reward)
+            for label, a, b in zip(("weights", "means", "stds", "baseline", "best"), got, want):
+                np.testing.assert_allclose(np.asarray(a), b, rtol=1e-11, atol=1e-13,
+                                           err_msg=f"{case} {name} {label}")
+            assert int(new.num_updates) == 8
+
+
+# ------------------------------------------------------------------ the pieces of one update
+
+def test_normalisation_factors_by_hand():
+    with x64():
+        rp, rm = jnp.array([3.0, 4.0, 1.0]), jnp.array([1.0, 4.0, -3.0])
+        f_mu, f = norm.symmetric_factors(rp, rm, 2.0, 4.0, True, -1.0)
+        # (r⁺ − r⁻)/(2m − r⁺ − r⁻) and ((r⁺ + r⁻)/2 − b)/(m − b), floored at −1
+        np.testing.assert_allclose(f_mu, [2 / 4, 0.0, 4 / 10], rtol=1e-14)  # 0/0 -> 0
+        np.testing.assert_allclose(f, [0.0, 1.0, -1.0], rtol=1e-14)  # −3/2 floored
+        f_mu, f = norm.symmetric_factors(rp, rm, 2.0, 4.0, False, -np.inf)
+        np.testing.assert_allclose(f_mu, [1.0, 0.0, 2.0], rtol=1e-14)
+        np.testing.assert_allclose(f, [0.0, 2.0, -3.0], rtol=1e-14)
+        # m = b: the normalised spread factor has a zero denominator, hence 0
+        _, f = norm.symmetric_factors(rp, rm, 4.0, 4.0, True, -1.0)
+        np.testing.assert_array_equal(f, [0.0, 0.0, 0.0])
+        r = jnp.array([5.0, 2.0, -10.0, 3.0])
+        np.testing.assert_allclose(norm.baseline_factor(r, 2.0, 5.0, True, -1.0),
+                                   [1.0, 0.0, -1.0, 1 / 3], rtol=1e-14)
+        np.testing.assert_allclose(norm.baseline_factor(r, 2.0, 5.0, True, -2.5),
+                                   [1.0, 0.0, -2.5, 1 / 3], rtol=1e-14)
+        np.testing.assert_allclose(norm.baseline_factor(r, 2.0, 5.0, False, -np.inf),
+                                   [3.0, 0.0, -12.0, 1.0], rtol=1e-14)
+        np.testing.assert_array_equal(norm.baseline_factor(r, 5.0, 5.0, True, -1.0), 0.0)
+        np.testing.assert_array_equal(norm.baseline_factor(r, 6.0, 5.0, True, -1.0), 0.0)
+
+
+def test_safe_ratio_reference_maximum_and_moving_average():
+    with x64():
+        np.testing.assert_array_equal(
+            norm.safe_ratio(jnp.array([1.0, 1.0, -2.0, 3.0]), jnp.array([2.0, 0.0, -1.0, 1e-300])),
+            [0.5, 0.0, 0.0, 3e300])
+        assert float(norm.reference_maximum(jnp.nan, 7.0)) == 7.0
+        assert float(norm.reference_maximum(2.0, 7.0)) == 2.0
+        assert float(norm.moving_average(10.0, 0.0, 0.9)) == pytest.approx(9.0, rel=1e-15)
+        assert float(norm.moving_average(10.0, 20.0, 0.25)) == pytest.approx(17.5, rel=1e-15)
+        clean, ok = norm.replace_nonfinite(jnp.array([3.0, jnp.nan, -1.0, jnp.inf, -jnp.inf]))
+        np.testing.assert_array_equal(clean, [3.0, -1.0, -1.0, -1.0, -1.0])
+        assert bool(ok)
+        clean, ok = norm.replace_nonfinite(jnp.array([jnp.nan, jnp.inf]))
+        assert not bool(ok) and np.all(np.isfinite(np.asarray(clean)))
+
+
+def test_floors_and_overflow_in_the_step():
+    """σ and π floors, renormalised π, and an overflowing entry keeping its old value."""
+    with x64():
+        s = jpgpe.SysMPGPE(2, (-1.0, 1.0), num_components=2, sigma_positive_only=False,
+                           min_std=0.05, min_weight=0.01, lr_pi=1.0, lr_sigma=1.0,
+                           dtype=jnp.float64)
+        mix = ([[0.5, 0.5], [0.5, 0.5]], [[0.0, 0.0], [1.0, 1.0]], [[1.0, 1.0], [1.0, 1.0]])
+        # the pair chooses component 0 of both parameters; ε² of the second overflows
+        ask = symmetric_ask(mix, [[3.0, 1e200]], [[0, 0]])
+        state = state_with(s, mix, baseline=2.0, best=4.0, num_updates=5, min_factor=-np.inf)
+        new = jax.jit(s.tell)(state, ask, jnp.array([-3.0, -5.0]))  # f_μ = 0.125, f = -3
+        mu, sd, w = (np.asarray(a) for a in (new.mixture.means, new.mixture.stds, new.mixture.weights))
+        np.testing.assert_allclose(mu[0], [0.2 * 0.125 * 3.0, 0.2 * 0.125 * 1e200], rtol=1e-14)
+        np.testing.assert_array_equal(mu[1], [1.0, 1.0])
+        # σ₀₀ = 1 + (-3)(9 - 1)/1 = -23, floored at 0.05; σ₀₁'s step is -inf: σ₀₁ stays 1
+        np.testing.assert_array_equal(sd, [[0.05, 1.0], [1.0, 1.0]])
+        # π₀ = 0.5 + 1 · (-3) < 0, floored at 0.01; the columns (0.01, 0.5) renormalised
+        np.testing.assert_allclose(w, [[0.01 / 0.51] * 2, [0.5 / 0.51] * 2], rtol=1e-14)
