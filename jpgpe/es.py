@@ -167,5 +167,6 @@ class ES(Strategy):
         )
 
     def center(self, state: ESState) -> Array:
-        """The best parent of the last generation, ``(num_params,)``."""
-        return state.parents[0]
+        """The best parent of the last generation, ``(num_params,)``; for a batch of states
+        (leading axes, e.g. ``OptimizeResult.final_state``) one per state."""
+        return state.parents[..., 0, :]

@@ -311,7 +311,10 @@ class MixturePGPE(Strategy):
         )
 
     def center(self, state: MixtureState) -> Array:
-        """The mean of each parameter's heaviest component, ``(num_params,)``."""
+        """The mean of each parameter's heaviest component, ``(num_params,)``; for a batch
+        of states (leading axes, e.g. ``OptimizeResult.final_state``) one per state."""
+        if state.mixture.means.ndim > 2:
+            return jax.vmap(self.center)(state)
         return dist.center(state.mixture)
 
     # -- gradient estimates -------------------------------------------------------------

@@ -132,3 +132,15 @@ def test_a_run_without_a_finite_value_warns_and_has_nan_best_params():
                              num_evaluations=20, num_runs=2, progress=False)
     assert np.isnan(res.best_params).all() and np.isneginf(res.best_reward).all()
     assert (res.num_nonfinite == 20).all()
+
+
+@pytest.mark.parametrize("make", [lambda: jpgpe.SysMPGPE(4, BOX),
+                                  lambda: jpgpe.ES(4, BOX, num_parents=2, num_offspring=4)])
+@pytest.mark.parametrize("runs", [1, 3])
+def test_center_takes_the_batched_final_states(make, runs):
+    s = make()
+    res = jpgpe.optimize(s, rastrigin, jax.random.key(0), num_evaluations=8 * 4,
+                         num_runs=runs, progress=False)
+    np.testing.assert_array_equal(s.center(res.final_state), res.center_params)
+    one = jax.tree.map(lambda x: x[0], res.final_state)
+    np.testing.assert_array_equal(s.center(one), res.center_params[0])
