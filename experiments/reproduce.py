@@ -71,6 +71,9 @@ PAPER_CLAIMS = {
 
 # --------------------------------------------------------------------------- tables
 
+#: figures whose --quick sizes are too small to show anything (the pendulum never balances)
+SMOKE_ONLY = ("fig7", "fig8")
+
 
 def headline(fig: str, result: dict) -> str:
     """A one-line measured result of a figure, for the final table."""
@@ -87,6 +90,10 @@ def headline(fig: str, result: dict) -> str:
         reach = [r["reach_mean"] for r in rows if r.get("reach_mean")]
         if reach:
             parts.append(f"mean evaluations to reach {min(reach):.3g}..{max(reach):.3g}")
+    elif fig == "fig7":
+        parts = [f"{r.get('protocol')} {r.get('algorithm')} ({r.get('pairs')} pairs): centre "
+                 f"balancing {r.get('centre balancing')}, best sample "
+                 f"{r.get('best sample balancing')}" for r in rows]
     elif fig == "fig6":
         parts = [f"n={r['dims']}: {r['reached']} reached, mean "
                  f"{fmt(r.get('evals_mean'))} evals" for r in rows]
@@ -206,6 +213,8 @@ def run_figure(fig: str, args, root: Path) -> dict:
     t0 = time.perf_counter()
     try:
         status, text = "ok", headline(fig, module.main(argv) or {})
+        if args.quick and fig in SMOKE_ONLY:
+            text = "smoke test (tiny sizes: zeros expected, not a result): " + text
     except SystemExit as e:  # argparse errors inside a figure
         status, text = "failed", f"exit {e.code}"
     except Exception as e:

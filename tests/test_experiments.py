@@ -313,3 +313,19 @@ def test_sys_mpgpe_ahead_of_pgpe_when_maximising():
     gap = finals[0].mean() - finals[1].mean()
     stderr = np.sqrt(finals[0].var(ddof=1) / runs_ + finals[1].var(ddof=1) / runs_)
     assert gap > 3 * stderr, (gap, stderr, finals)
+
+
+def test_quick_pendulum_rows_are_labelled_smoke_tests(tmp_path, monkeypatch):
+    from experiments import reproduce
+
+    row = {"protocol": "paper", "algorithm": "PGPE", "pairs": 1, "centre balancing": "0/3",
+           "best sample balancing": "0/3"}
+    fake = type(sys)("fake.fig7_fake")
+    fake.main = lambda argv: {"rows": [row]}
+    monkeypatch.setitem(sys.modules, "fake.fig7_fake", fake)
+    monkeypatch.setitem(reproduce.FIGURES, "fig7", "fake.fig7_fake")
+    for quick, smoke in ((True, True), (False, False)):
+        args = reproduce.build_parser().parse_args(["--quick"] if quick else [])
+        text = reproduce.run_figure("fig7", args, tmp_path)["result"]
+        assert text.startswith("smoke test") == smoke
+        assert "paper PGPE (1 pairs): centre balancing 0/3, best sample 0/3" in text
