@@ -1,0 +1,164 @@
+"""What ``optimize`` reports, against a record of every evaluation it made.
+
+A stateful fitness records each batch it is given (with its own update counter) through a
+host callback; the curves, the best sample, the non-finite count and the evaluations are
+then recomputed from that record with NumPy and compared with the result. The record also
+shows which updates a resumed run really does.
+"""
+from __future__ import annotations
+
+import os
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import jpgpe
+from jpgpe.loop import driver
+
+BOX = (-3.0, 3.0)
+
+
+def sphere(x):
+    return -jnp.sum((x - 0.5) ** 2, axis=-1)
+
+
+class Recorder:
+    """A stateful fitness that logs ``(updates done, params, values)`` of every call.
+
+    ``values`` are ``scale * sphere`` with NaN wherever the first coordinate exceeds
+    ``nan_above``.
+    """
+
+    def __init__(self, nan_above=np.inf, scale=1.0):
+        self.nan_above, self.scale = nan_above, scale
+        self.log = []
+
+    def init_state(self, key):
+        return jnp.zeros((), jnp.int32)
+
+    def evaluate(self, params, key, state):
+        values = jnp.where(params[:, 0] > self.nan_above, jnp.nan, self.scale * sphere(params))
+        jax.debug.callback(self._record, state, params, values)
+        return values, state + 1
+
+    def _record(self, count, params, values):
+        self.log.append((int(count), np.asarray(params), np.asarray(values)))
+
+    def batches(self, size):
+        """The recorded evaluations of ``size`` rows (a population, or the one-row centre),
+        ordered by the update counter: ``{count: (params, values)}``."""
+        jax.effects_barrier()
+        got = {}
+        for count, params, values in self.log:
+            if params.shape[0] == size:
+                assert count not in got, f"update {count} evaluated twice"
+                got[count] = (params, values)
+        return dict(sorted(got.items()))
+
+
+@pytest.mark.parametrize("maximize", [True, False])
+def test_curves_best_and_counts_equal_the_record_of_every_evaluation(maximize):
+    s = jpgpe.SysMPGPE(3, BOX, num_components=3, num_pairs=2)  # 4 evaluations per update
+    sign = 1.0 if maximize else -1.0
+    fit = Recorder(nan_above=1.0, scale=sign)  # minimising |x - 0.5|²: the same search
+    res = jpgpe.optimize(s, fit, jax.random.key(3), num_evaluations=4 * 30 + 3, num_runs=1,
+                         num_log_points=4, maximize=maximize, progress=False)
+    # 30 updates in chunks of ceil(30/4) = 8: 8, 8, 8, 6
+    np.testing.assert_array_equal(res.evaluations, [32, 64, 96, 120])
+    updates = fit.batches(4)
+    assert list(updates) == list(range(30))
+    values = sign * np.stack([v for _, v in updates.values()])  # rewards, (30, 4)
+    params = np.stack([p for p, _ in updates.values()])
+    finite = np.isfinite(values)
+    assert 0 < (~finite).sum() < finite.sum()  # the record has NaNs to count and to skip
+    assert int(res.num_nonfinite[0]) == (~finite).sum()
+    ends = [8, 16, 24, 30]
+    ranked = np.where(finite, values, -np.inf)
+    best_so_far = [ranked[:e].max() for e in ends]
+    np.testing.assert_allclose(res.best_so_far[0], sign * np.array(best_so_far), rtol=1e-6)
+    per_update = [v[f].mean() if f.any() else 0.0 for v, f in zip(values, finite)]
+    means = [np.mean(per_update[a:e]) for a, e in zip([0] + ends[:-1], ends)]
+    np.testing.assert_allclose(res.mean_reward[0], sign * np.array(means), rtol=1e-5)
+    u, i = np.unravel_index(np.argmax(ranked), ranked.shape)
+    np.testing.assert_array_equal(res.best_params[0], params[u, i])
+    assert res.best_reward[0] == pytest.approx(sign * ranked.max(), rel=1e-6)
+    # the centre is evaluated after each chunk's last update, uncounted
+    centres = fit.batches(1)
+    assert list(centres) == ends
+    np.testing.assert_allclose(res.center_reward[0], [centres[e][1][0] for e in ends], rtol=1e-6)
+    np.testing.assert_allclose(centres[30][0][0], res.center_params[0], rtol=1e-6)
+    assert int(res.final_fitness_state[0]) == 30
+
+
+@pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
+def test_one_nonfinite_row_per_update_counts_one_per_update(bad):
+    """Row 0 of every population is non-finite, the other rows are 1: one count per update
+    (the centre's one-row evaluation is also non-finite, and not counted), and the mean
+    and best rewards are those of the finite rows."""
+    def fitness(x):
+        rows = jnp.arange(x.shape[0])
+        return jnp.where(rows == 0, bad, 1.0 + 0.0 * x[:, 0])
+
+    s = jpgpe.PGPE(3, BOX, num_pairs=2)  # 4 rows per update
+    res = jpgpe.optimize(s, fitness, jax.random.key(0), num_evaluations=4 * 25, num_runs=3,
+                         num_log_points=5, progress=False)
+    np.testing.assert_array_equal(res.num_nonfinite, [25, 25, 25])
+    np.testing.assert_array_equal(res.mean_reward, np.ones((3, 5)))
+    np.testing.assert_array_equal(res.best_reward, [1.0, 1.0, 1.0])
+    assert np.all(np.isfinite(res.best_params))
+
+
+def test_a_resumed_run_evaluates_only_the_updates_after_its_checkpoint(tmp_path, monkeypatch):
+    """Interrupted right after its first checkpoint (2 of 4 chunks, 16 of 30 updates), a
+    resumed run evaluates updates 16..29 and nothing before, runs chunks 2 and 3 once each,
+    and ends where an uninterrupted run ends."""
+    s = jpgpe.SysMPGPE(3, BOX, num_components=3, num_pairs=2)
+    path = os.path.join(tmp_path, "c.npz")
+    kw = dict(num_evaluations=4 * 30, num_runs=2, num_log_points=4, progress=False,
+              checkpoint_path=path, checkpoint_every=2)
+    full = jpgpe.optimize(s, Recorder(), jax.random.key(2), **{**kw, "checkpoint_path": None})
+
+    class Stop(Exception):
+        pass
+
+    real = driver.run_segments
+
+    def crash_after_first_checkpoint(segment, carry, curves, schedule, done, boundary, on_done):
+        def report(seg):
+            on_done(seg)
+            if os.path.exists(path):
+                raise Stop
+        return real(segment, carry, curves, schedule, done, boundary, report)
+
+    monkeypatch.setattr(driver, "run_segments", crash_after_first_checkpoint)
+    with pytest.raises(Stop):
+        jpgpe.optimize(s, Recorder(), jax.random.key(2), **kw)
+    jax.effects_barrier()
+
+    chunks = []
+
+    def counting(segment, *args):
+        def counted(length, carry, curves, start, stop):
+            chunks.extend(range(start, stop))
+            return segment(length, carry, curves, start, stop)
+        return real(counted, *args)
+
+    monkeypatch.setattr(driver, "run_segments", counting)
+    again = Recorder()
+    resumed = jpgpe.optimize(s, again, jax.random.key(2), resume=True, **kw)
+    assert chunks == [2, 3]
+    # every update after the checkpoint once per run, none before it
+    counts = [c for c, p, _ in again.log if p.shape[0] == 4]
+    assert sorted(counts) == sorted(list(range(16, 30)) * 2)
+    for field in ("best_so_far", "mean_reward", "center_reward", "best_params", "num_nonfinite"):
+        np.testing.assert_array_equal(getattr(resumed, field), getattr(full, field), err_msg=field)
+    for a, b in zip(jax.tree.leaves(resumed.final_state), jax.tree.leaves(full.final_state)):
+        np.testing.assert_array_equal(a, b)
+    # resuming a finished run evaluates nothing
+    done = Recorder()
+    chunks.clear()
+    jpgpe.optimize(s, done, jax.random.key(2), resume=True, **kw)
+    jax.effects_barrier()
+    assert chunks == [] and not [1 for _, p, _ in done.log if p.shape[0] == 4]
