@@ -47,7 +47,7 @@ LABELS = {"SysMPGPE": "SyS-MPGPE", "PGPE": "PGPE", EVOSAX: "evosax PGPE"}
 MLP_HIDDEN = (16,)
 #: the pre-registered CPU-size defaults (docs/lab-notes/RL_PREREGISTRATION.md)
 DEFAULTS = dict(evaluations=3200, episode_length=500, pairs=4, components=10,
-                lr={"SysMPGPE": 0.1, "PGPE": 0.1},
+                lr={"SysMPGPE": 0.4, "PGPE": 0.4},
                 lr_pi_ratio=0.5, interval=1.0, log_points=50, final_episodes=20,
                 envs=list(ENVS), policies=list(POLICIES))
 QUICK = dict(runs=2, evaluations=32, episode_length=20, pairs=2, log_points=2,
