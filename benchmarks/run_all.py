@@ -27,6 +27,8 @@ HERE = Path(__file__).resolve().parent
 #: (name, module in this package, takes a JSON path (True) or a folder (False) as --out,
 #: extra arguments)
 BENCHMARKS = [
+    ("user_loop", "bench_user_loop", True, []),
+    ("rng", "bench_rng", True, []),
     ("paper_protocol", "bench_paper_protocol", True, []),
     ("evosax", "bench_evosax", True, []),
     ("large_batch", "bench_large_batch", True, []),

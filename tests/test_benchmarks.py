@@ -118,6 +118,15 @@ def test_paper_protocol_chunk(tmp_path):
     assert rows["PGPE"]["vs_PGPE"] == 1.0
 
 
+def test_user_loop_times_optimize_next_to_the_bare_loop(tmp_path):
+    data = _bench(tmp_path, "bench_user_loop", "--quick", "--evals", "40", "--runs", "2",
+                  "--dim", "6", "--repeats", "2", "--strategies", "PGPE")
+    loops = {r["loop"]: r for r in data["rows"] if r["strategy"] == "PGPE"}
+    assert set(loops) == {"optimize", "bare"}
+    assert all(r["median_s"] > 0 and r["updates"] == 20 for r in loops.values())
+    _finite_ratio(data["ratios"]["E=40 PGPE: optimize / bare"])
+
+
 def test_compare_versions_against_head(tmp_path):
     from jpgpe import presets
 
