@@ -26,7 +26,7 @@ def test_result_shapes_and_budget():
     assert res.best_reward.shape == (3,) and res.best_params.shape == (3, 5)
     for curve in (res.mean_reward, res.best_so_far, res.center_reward):
         assert curve.shape == (3, len(res.evaluations)) and np.all(np.isfinite(curve))
-    assert np.all(np.diff(res.best_so_far, axis=1) >= 0)
+    # the curves against a record of every evaluation: tests/test_loop_accounting.py
     np.testing.assert_allclose(res.best_so_far[:, -1], res.best_reward)
     # best_params really scores best_reward
     np.testing.assert_allclose(np.asarray(sphere_max(res.best_params)), res.best_reward, rtol=1e-5)
@@ -43,9 +43,12 @@ def test_minimize_reports_fitness_units(name):
     res = jpgpe.optimize(s, sphere_min, jax.random.key(1), num_evaluations=4000, num_runs=2,
                          maximize=False, num_log_points=5, progress=False)
     assert np.all(res.best_reward >= 3.0)  # the lowest value found, never below the minimum
-    assert np.all(np.diff(res.best_so_far, axis=1) <= 0)  # best-so-far only falls
     np.testing.assert_allclose(np.asarray(sphere_min(res.best_params)), res.best_reward, rtol=1e-5)
-    assert np.all(res.best_reward < res.mean_reward[:, 0])  # it did improve on the start
+    np.testing.assert_allclose(res.best_so_far[:, -1], res.best_reward)
+    # 100x closer to the minimum than random search with the same 4000 evaluations (0.3)
+    x = np.random.default_rng(0).uniform(-3.0, 3.0, (4000, 4))
+    random_gap = ((x + 1.0) ** 2).sum(1).min()
+    assert np.all(res.best_reward - 3.0 < random_gap / 100), (res.best_reward, random_gap)
 
 
 def test_per_run_hyperparams_equal_separate_calls():

@@ -99,43 +99,25 @@ def test_vmap_over_learning_rates_is_one_sweep(name):
     assert not np.allclose(centers[0], centers[2])  # the hyperparameter reached the update
 
 
-@pytest.mark.parametrize("name", ["PGPE", "PGPE-baseline", "MPGPE", "SysMPGPE"])
-def test_invariants_after_many_updates_on_random_rewards(name):
-    """10^4 updates with heavy-tailed random rewards: π on the simplex, σ > 0, all finite."""
-    s = REGISTRY[name](**rates(name, 0.3, 0.3, 0.3))
-
-    def noise(pop):
-        k = jax.random.fold_in(jax.random.key(9), jnp.sum(jnp.abs(pop) * 1e3).astype(jnp.int32))
-        return jax.random.cauchy(k, pop.shape[:1]) * 100.0
-
-    state = jax.jit(lambda k: run_updates(s, k, 10_000, fitness=noise))(jax.random.key(7))
-    mix = state.mixture
-    assert int(state.num_updates) == 10_000
-    for leaf in jax.tree.leaves((mix, state.opt_state, state.baseline, state.best_reward)):
-        assert np.all(np.isfinite(np.asarray(leaf, np.float64)))
-    assert np.all(np.asarray(mix.stds) > 0)
-    w = np.asarray(mix.weights)
-    assert np.all(w >= 0) and np.allclose(w.sum(0), 1.0, atol=1e-5)
+# The long-run invariants (π on the simplex, σ > 0 and finite at every update, under Cauchy,
+# ±1e30, alternating, plateau, non-finite and drifting rewards) are tests/test_invariants.py.
 
 
-def test_es_invariants_after_many_updates():
-    s = REGISTRY["ES"]()
-    noise = lambda pop: jax.random.normal(jax.random.key(0), pop.shape[:1]) + pop[:, 0] * 0
-    state = jax.jit(lambda k: run_updates(s, k, 10_000, fitness=noise))(jax.random.key(8))
-    assert np.all(np.isfinite(np.asarray(state.parents)))
-    assert np.all(np.asarray(state.steps) > 0)
+def random_search_gap(budget, seed=0):
+    """The best |x − 0.7|² of ``budget`` uniform samples in the registry's box [−2, 2]^N."""
+    x = np.random.default_rng(seed).uniform(-2.0, 2.0, (budget, N))
+    return float(((x - 0.7) ** 2).sum(1).min())
 
 
 @pytest.mark.parametrize("optimizer", [optax.adam(1.0), jpgpe.clipup(max_speed=2.0), optax.sgd(1.0, momentum=0.5)])
 @pytest.mark.parametrize("name", ["PGPE", "SysMPGPE", "MPGPE"])
 def test_optax_transformations_are_drop_in(name, optimizer):
+    """300 updates through the transformation put the centre 5x closer to the optimum than
+    random search gets with the same evaluations (about 0.5-1 here)."""
     s = REGISTRY[name](optimizer=optimizer, **rates(name, 0.05, 0.02, 0.02))
-    start = s.init(jax.random.key(0))
     state = jax.jit(lambda k: run_updates(s, k, 300))(jax.random.key(1))
-    before = float(sphere(s.center(start)[None])[0])
-    after = float(sphere(s.center(state)[None])[0])
-    assert np.isfinite(after) and after > before
-    assert np.all(np.asarray(state.mixture.stds) > 0)
+    gap = -float(sphere(s.center(state)[None])[0])
+    assert gap < random_search_gap(300 * s.population_size) / 5, gap
 
 
 def test_default_optimizer_is_the_papers_plain_step():
