@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 pytest.importorskip("mujoco_playground")
+pytestmark = pytest.mark.slow  # one Playground optimize call: ~40 s on 2 CPU cores
 
 README = Path(__file__).resolve().parent.parent / "README.md"
 # what the snippet says -> what the test runs (same code, CPU-test sizes)
