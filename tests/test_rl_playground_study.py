@@ -70,3 +70,17 @@ def test_quick_run_writes_its_files(tmp_path, monkeypatch):
     manifest = json.loads((tmp_path / "manifest.json").read_text())
     assert {f["name"] for f in manifest["files"]} == {"curves.npz", "rl_playground.png",
                                                        "summary.json"}
+
+
+def test_evosax_pgpe_runs_beside_them_when_importable(tmp_path, monkeypatch):
+    pytest.importorskip("evosax.algorithms")
+    from jpgpe import rl
+    from jpgpe.tasks.pendulum import PendulumEnv
+
+    monkeypatch.setattr(rl, "from_playground",
+                        lambda name: PendulumEnv(simulator="analytic", damping=0.1))
+    out = study.main(["--quick", "--no-progress", "--out", str(tmp_path)])
+    rows = {r["algorithm"]: r for r in out["rows"]}
+    assert set(rows) == {"SysMPGPE", "PGPE", study.EVOSAX}
+    assert rows[study.EVOSAX]["strategy"].startswith("evosax.PGPE(population_size=4")
+    assert len(rows[study.EVOSAX]["final_center_return"]) == 2
