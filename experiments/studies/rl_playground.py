@@ -21,8 +21,10 @@ design and its CPU-size budget: docs/lab-notes/RL_PREREGISTRATION.md.
 and ``--policies``) per algorithm, the runs split over the step sizes (one ``optimize``
 call, per-run hyperparameters), and writes ``pilot.json``.
 
-    python -m experiments.studies.rl_playground --quick
+    python -m experiments.studies.rl_playground --quick      # smoke test, ~75 s on 2 CPU cores
     python -m experiments.studies.rl_playground --envs PendulumSwingup --policies linear
+
+The full default grid (12 cells x 10 runs) took 1121 s on the 2-core CPU.
 """
 from __future__ import annotations
 
