@@ -123,3 +123,19 @@ def test_unhashable_fitness_objects_still_run():
     assert res.best_reward.shape == (2,)
     with pytest.raises(TypeError):
         programs._cached(s, Fitness(), 1.0, None, 2, 1)
+
+
+def test_a_cached_configuration_checks_its_fitness_once(monkeypatch):
+    from jpgpe.loop import fitness
+
+    calls = []
+    real = fitness.check
+    monkeypatch.setattr(fitness, "check", lambda *a: calls.append(a) or real(*a))
+    s = jpgpe.PGPE(5, BOX)
+
+    def f(x):
+        return rastrigin(x)
+
+    for seed in range(3):
+        jpgpe.optimize(s, f, jax.random.key(seed), num_evaluations=8, progress=False)
+    assert len(calls) == 1

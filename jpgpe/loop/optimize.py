@@ -110,7 +110,9 @@ def optimize(strategy, fitness_fn: Callable[[Array], Array], key, *, num_evaluat
     dtype = strategy.dtype or jnp.result_type(float)
     schedule = checks.schedule(num_evaluations // strategy.population_size, num_log_points)
     progs = programs.programs(strategy, fitness_fn, sign, shard, num_runs, unroll)
-    fitness.check(progs.fitness, strategy.population_size, strategy.num_params, dtype)
+    if not progs.checked:
+        fitness.check(progs.fitness, strategy.population_size, strategy.num_params, dtype)
+        progs.checked.append(True)
 
     carry = _first_carry(progs, strategy, key, num_runs, hp, dtype, warm_start, sign)
     curves = results.empty_curves(num_runs, len(schedule), dtype)

@@ -29,6 +29,8 @@ class Programs(NamedTuple):
       ``start .. stop - 1`` of ``length`` updates (``length`` static, the rest traced),
       vmapped over runs (:func:`jpgpe.loop.steps.make_segment`).
     * ``center(states) -> (R, n)``: every run's search center.
+    * ``checked``: a list that holds ``True`` once the fitness passed
+      :func:`jpgpe.loop.fitness.check` (a cached configuration is checked once).
     """
 
     layout: layouts.Layout
@@ -36,6 +38,7 @@ class Programs(NamedTuple):
     init: Callable
     segment: Callable
     center: Callable
+    checked: list
 
 
 def build(strategy, fitness_fn: Callable, sign: float, shard, num_runs: int,
@@ -53,7 +56,7 @@ def build(strategy, fitness_fn: Callable, sign: float, shard, num_runs: int,
         return jax.vmap(run, in_axes=(0, 0, None, None))(carry, curves, start, stop)
 
     return Programs(layout, fit, jax.jit(jax.vmap(init)), jax.jit(segment, static_argnums=0),
-                    jax.jit(jax.vmap(strategy.center)))
+                    jax.jit(jax.vmap(strategy.center)), [])
 
 
 _cached = functools.lru_cache(maxsize=CACHE_SIZE)(build)
