@@ -1,0 +1,117 @@
+"""jpgpe.checkpoint on its own: a round trip of any pytree, the atomic write, and the errors
+that say what differs."""
+from __future__ import annotations
+
+import json
+import os
+
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from jpgpe import checkpoint as ckpt
+
+TREE = {"a": np.arange(6.0).reshape(2, 3), "b": (np.int32(7), np.array([True, False]))}
+PRINT = {"strategy": "PGPE(3)", "num_runs": 2}
+
+
+def test_round_trip_keeps_values_dtypes_and_extra(tmp_path):
+    path = str(tmp_path / "sub" / "c.npz")  # the folder is created
+    ckpt.save(path, TREE, PRINT, {"chunks_done": 4})
+    like = {"a": jnp.zeros((2, 3), jnp.float32), "b": (np.int32(0), np.zeros(2, bool))}
+    with pytest.raises(ckpt.CheckpointError, match="different state structure"):
+        ckpt.load(path, like, dict(PRINT))  # float32 where float64 was saved
+    like = {"a": np.zeros((2, 3)), "b": (np.int32(0), np.zeros(2, bool))}
+    got, extra = ckpt.load(path, like, dict(PRINT))
+    assert extra == {"chunks_done": 4}
+    np.testing.assert_array_equal(got["a"], TREE["a"])
+    assert got["b"][0] == 7 and got["b"][0].dtype == np.int32
+    np.testing.assert_array_equal(got["b"][1], [True, False])
+    ckpt.save(path, TREE, PRINT)
+    assert ckpt.load(path, like, PRINT)[1] == {}
+
+
+def test_the_write_goes_through_a_hidden_file_in_the_same_folder(tmp_path, monkeypatch):
+    """A temporary file beside the checkpoint, renamed over it: a rename within one folder
+    is atomic, and a process killed mid-write leaves the old checkpoint and a dot-file."""
+    path = tmp_path / "c.npz"
+    ckpt.save(str(path), TREE, PRINT, {"n": 1})
+    before = path.read_bytes()
+    renames = []
+    real = os.replace
+
+    def spy(src, dst):
+        renames.append((src, dst))
+        return real(src, dst)
+
+    monkeypatch.setattr(os, "replace", spy)
+    ckpt.save(str(path), TREE, PRINT, {"n": 2})
+    (src, dst), = renames
+    assert os.path.dirname(src) == str(tmp_path) and os.path.basename(src).startswith(".")
+    assert dst == str(path)
+
+    def broken(file, **arrays):
+        file.write(b"half a checkpoint")
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(np, "savez", broken)
+    with pytest.raises(KeyboardInterrupt):
+        ckpt.save(str(path), TREE, PRINT, {"n": 3})
+    assert sorted(os.listdir(tmp_path)) == ["c.npz"]  # no temporary file left behind
+    assert path.read_bytes() != before and ckpt.load(str(path), TREE, PRINT)[1] == {"n": 2}
+
+
+def test_a_fingerprint_that_differs_is_named_key_by_key(tmp_path):
+    path = str(tmp_path / "c.npz")
+    ckpt.save(path, TREE, PRINT)
+    other = {"strategy": "PGPE(3)", "num_runs": 3, "seed": 1}
+    with pytest.raises(ckpt.CheckpointError) as err:
+        ckpt.load(path, TREE, other)
+    msg = str(err.value)
+    assert msg.startswith(f"checkpoint {path!r} belongs to a different run (")
+    # both differing keys, including one that only this run has; not the equal one
+    assert "num_runs: checkpoint has 2, this run has 3" in msg
+    assert "seed: checkpoint has None, this run has 1" in msg and "strategy:" not in msg
+    assert "; delete it or choose another checkpoint path to start afresh" in msg
+
+
+@pytest.mark.parametrize("like", [
+    {"a": np.zeros((2, 3)), "b": (np.int32(0),)},                    # another structure
+    {"a": np.zeros((3, 2)), "b": (np.int32(0), np.zeros(2, bool))},   # another shape
+    {"a": np.zeros((2, 3), np.float32), "b": (np.int32(0), np.zeros(2, bool))},  # dtype
+])
+def test_another_structure_shape_or_dtype_is_refused(tmp_path, like):
+    path = str(tmp_path / "c.npz")
+    ckpt.save(path, TREE, PRINT)
+    with pytest.raises(ckpt.CheckpointError, match=(
+            r"has a different state structure or shapes than this run "
+            r"\(other strategy version or configuration\)$")):
+        ckpt.load(path, like, PRINT)
+
+
+@pytest.mark.parametrize("content, error", [(b"not a checkpoint", "ValueError"),
+                                            (None, "FileNotFoundError"), ("no header", "KeyError")])
+def test_unreadable_files_are_a_checkpoint_error(tmp_path, content, error):
+    path = tmp_path / "c.npz"
+    if content == "no header":
+        np.savez(path, leaf_0=np.zeros(2))
+    elif content is not None:
+        path.write_bytes(content)
+    with pytest.raises(ckpt.CheckpointError,
+                       match=rf"is corrupt or not a jpgpe checkpoint \({error} while reading it\); "
+                             "delete it or choose another checkpoint path to start afresh$"):
+        ckpt.load(str(path), TREE, PRINT)
+    assert isinstance(ckpt.CheckpointError("x"), ValueError)
+
+
+def test_the_header_is_plain_json(tmp_path):
+    """Readable without jpgpe: the fingerprint, the tree's structure and each leaf's shape
+    and dtype, and the extra dict."""
+    path = tmp_path / "c.npz"
+    ckpt.save(str(path), TREE, PRINT, {"chunks_done": 3})
+    with np.load(path, allow_pickle=False) as data:
+        header = json.loads(str(data["__header__"]))
+        assert sorted(data.files) == ["__header__", "leaf_0", "leaf_1", "leaf_2"]
+    assert header["fingerprint"] == PRINT and header["extra"] == {"chunks_done": 3}
+    assert header["leaves"] == [[[2, 3], "float64"], [[], "int32"], [[2], "bool"]]
+    assert "PyTreeDef" in header["treedef"]
