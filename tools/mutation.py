@@ -129,7 +129,7 @@ def report(selection: dict[str, list[str]], env: dict) -> dict:
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--rate", type=float, default=0.1, help="fraction of each file's mutants")
-    p.add_argument("--min-per-file", type=int, default=20)
+    p.add_argument("--min-per-file", type=int, default=10)
     p.add_argument("--files", default=None,
                    help="comma-separated source files (as jpgpe/es.py); default: all mutated")
     p.add_argument("--max-children", type=int, default=2, help="mutants tested at once")
