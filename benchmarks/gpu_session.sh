@@ -81,6 +81,9 @@ case "${1:-}" in
     T=${T_E2E:-400} bench end_to_end bench_end_to_end --out benchmarks/results/end_to_end-gpu.json \
       ${STOP_AFTER:+--stop-after $STOP_AFTER}
     ;;
+  scaling)  # optimize(shard=...) on 1, 2, 4, ... GPUs of the host (issue 16)
+    T=${T:-540} bench scaling bench_scaling
+    ;;
   end_to_end)  # FIGS=a,b: those figures into a fresh JSON; unset: --resume the rest
     e2e=benchmarks/results/end_to_end-gpu.json
     if [ -n "${FIGS:-}" ]; then
@@ -90,7 +93,7 @@ case "${1:-}" in
         ${STOP_AFTER:+--stop-after $STOP_AFTER}
     fi
     ;;
-  *) echo "usage: bash benchmarks/gpu_session.sh strategies|pendulum|twin_unroll|user_loop|end_to_end" >&2
+  *) echo "usage: bash benchmarks/gpu_session.sh strategies|pendulum|twin_unroll|user_loop|scaling|end_to_end" >&2
      exit 2 ;;
 esac
 # one archive: the lent machine returns only a few files per call

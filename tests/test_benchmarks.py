@@ -127,6 +127,16 @@ def test_user_loop_times_optimize_next_to_the_bare_loop(tmp_path):
     _finite_ratio(data["ratios"]["E=40 PGPE: optimize / bare"])
 
 
+def test_scaling_runs_each_device_count_in_its_own_process(tmp_path):
+    data = _bench(tmp_path, "bench_scaling", "--cpu", "--devices", "1,2", "--quick",
+                  "--strategies", "PGPE", "--runs", "4", "--pairs", "4", "--dim", "6",
+                  "--updates", "4", "--repeats", "1")
+    rows = {(r["shard"], r["devices"]): r for r in data["rows"]}
+    assert set(rows) == {("runs", 1), ("runs", 2), ("pairs", 1), ("pairs", 2)}
+    assert all(r["median_s"] > 0 and r["same_as_1"] in ("equal", "close") for r in rows.values())
+    assert rows[("runs", 1)]["efficiency"] == 1.0
+
+
 def test_compare_versions_against_head(tmp_path):
     from jpgpe import presets
 
