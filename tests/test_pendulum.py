@@ -70,15 +70,25 @@ def test_trajectory_rejects_bad_shape():
         Pendulum(simulator="analytic", num_steps=5).trajectory(np.zeros((1, 3)))
 
 
-@pytest.mark.parametrize("kwargs", [dict(simulator="ode"), dict(damping=-0.1), dict(num_steps=0),
-                                    dict(torque_ratio=0.0), dict(dt=float("nan")),
-                                    dict(dtype=jnp.int32), dict(angle_origin="left"),
-                                    dict(scan_unroll=0), dict(scan_unroll=2.0),
-                                    dict(scan_unroll=True), dict(scan_unroll="fast"),
-                                    dict(jacobian="banded"), dict(angle_scale=float("inf")),
-                                    dict(velocity_scale="fast"), dict(num_steps=2.5)])
-def test_constructor_validation(kwargs):
-    with pytest.raises((TypeError, ValueError)):
+@pytest.mark.parametrize("kwargs, error, match", [
+    (dict(simulator="ode"), ValueError, r"simulator must be one of \['analytic', 'mjx'\], got 'ode'"),
+    (dict(damping=-0.1), ValueError, "damping must be finite and >= 0"),
+    (dict(num_steps=0), ValueError, "num_steps must be an integer >= 1, got 0"),
+    (dict(torque_ratio=0.0), ValueError, "torque_ratio must be finite and > 0"),
+    (dict(dt=float("nan")), ValueError, "dt must be finite and > 0, got nan"),
+    (dict(dtype=jnp.int32), ValueError, "dtype must be float32 or float64, got int32"),
+    (dict(angle_origin="left"), ValueError, "angle_origin must be one of"),
+    (dict(scan_unroll=0), ValueError, r'scan_unroll \(or "auto"\) must be an integer >= 1, got 0'),
+    (dict(scan_unroll=2.0), TypeError, r"scan_unroll .* got 2\.0 \(float\)"),
+    (dict(scan_unroll=True), TypeError, r"scan_unroll .* got True \(bool\)"),
+    (dict(scan_unroll="fast"), TypeError, r"scan_unroll .* got 'fast' \(str\)"),
+    (dict(jacobian="banded"), ValueError, "jacobian must be one of"),
+    (dict(angle_scale=float("inf")), ValueError, "angle_scale must be finite, got inf"),
+    (dict(velocity_scale="fast"), TypeError, "velocity_scale must be a real number"),
+    (dict(num_steps=2.5), TypeError, r"num_steps must be an integer >= 1, got 2\.5"),
+])
+def test_constructor_validation(kwargs, error, match):
+    with pytest.raises(error, match=match):
         Pendulum(**kwargs)
 
 
@@ -125,14 +135,24 @@ def test_reward_zone_at_wraparound(turns):
     assert bool(pend.in_reward_zone(jnp.float32(math.pi)))
 
 
+def _zone_reference(qpos, zone=0.14):
+    """The paper's zone without jpgpe's wrap: in it where |remainder(q - pi, 2 pi)| < 0.14
+    (float64 math.remainder). Also a mask of the steps farther than 1e-4 rad from the zone's
+    edge, where float32 rounding of the wrap cannot decide membership."""
+    d = np.array([abs(math.remainder(float(q) - math.pi, 2 * math.pi))
+                  for q in np.asarray(qpos, np.float64).ravel()]).reshape(np.shape(qpos))
+    return (d < zone).astype(float), np.abs(d - zone) > 1e-4
+
+
 def test_trajectory_reward_matches_zone_and_return():
     task = Pendulum(simulator="analytic", num_steps=1500)
     w = np.array(SPINNING_W)
     tr = task.trajectory(w)
     for key in ("time", "qpos", "angle", "omega", "torque", "reward"):
         assert tr[key].shape == (1500,)
-    np.testing.assert_array_equal(np.asarray(tr["reward"]),
-                                  np.asarray(pend.in_reward_zone(tr["qpos"])).astype(np.float32))
+    want, clear = _zone_reference(tr["qpos"])
+    np.testing.assert_array_equal(np.asarray(tr["reward"])[clear], want[clear])
+    assert want.sum() > 10 and clear.mean() > 0.99  # it does pass through the zone
     assert float(tr["reward"].sum()) == float(task.rollout(w[None])[0])
     assert np.all(np.abs(np.asarray(tr["torque"])) <= task.u_max * (1 + 1e-6))
     assert float(tr["time"][-1]) == pytest.approx(15.0, rel=1e-6)
@@ -346,7 +366,10 @@ def test_auto_scan_unroll_asks_jpgpe_tuning():
 
     assert Pendulum().scan_unroll == "auto"
     w = np.zeros((4, 3), np.float32)
-    assert tuning.scan_unroll_for("analytic", 4, "gpu") > 1  # else there is nothing to choose
+    # the measured choice (docs/PERFORMANCE.md, "Analytic twin on GPUs"): 16 up to 2^18
+    # rollouts on accelerators, 1 on CPUs, so this batch of 4 holds a per-platform choice
+    assert tuning.scan_unroll_for("analytic", 4, "gpu") == 16
+    assert tuning.scan_unroll_for("analytic", 4, "cpu") == 1
     lowered = Pendulum(simulator="analytic", num_steps=7)._rollout_jit.lower(w)
     assert "stablehlo.case" in lowered.as_text()
     assert '"known_trip_count":{"n":"7"}' in lowered.compile().as_text()
@@ -437,9 +460,12 @@ def test_env_reward_is_from_the_post_step_angle(simulator):
 
 
 def test_env_validation():
-    for kwargs in (dict(simulator="ode"), dict(damping=-1.0), dict(dt=0.0),
-                   dict(dtype=jnp.int32), dict(jacobian="banded")):
-        with pytest.raises(ValueError):
+    for kwargs, match in ((dict(simulator="ode"), "simulator must be one of"),
+                          (dict(damping=-1.0), "damping must be finite and >= 0"),
+                          (dict(dt=0.0), "dt must be finite and > 0"),
+                          (dict(dtype=jnp.int32), "dtype must be float32 or float64"),
+                          (dict(jacobian="banded"), "jacobian must be one of")):
+        with pytest.raises(ValueError, match=match):
             pend.PendulumEnv(**kwargs)
 
 
@@ -478,11 +504,12 @@ def test_paper_controller_switches_at_upright():
     assert task.policy.keywords == dict(angle_origin="up", angle_scale=0.5, velocity_scale=1.0)
 
 
-@pytest.mark.parametrize("kwargs, error", [(dict(angle_origin="left"), ValueError),
-                                           (dict(angle_scale=float("nan")), ValueError),
-                                           (dict(velocity_scale="x"), TypeError)])
-def test_paper_controller_validation(kwargs, error):
-    with pytest.raises(error):
+@pytest.mark.parametrize("kwargs, error, match", [
+    (dict(angle_origin="left"), ValueError, "angle_origin must be one of"),
+    (dict(angle_scale=float("nan")), ValueError, "angle_scale must be finite, got nan"),
+    (dict(velocity_scale="x"), TypeError, "velocity_scale must be a real number, got 'x'")])
+def test_paper_controller_validation(kwargs, error, match):
+    with pytest.raises(error, match=match):
         pend.make_paper_controller(**kwargs)
 
 
@@ -509,8 +536,8 @@ def test_constant_action_gives_the_formula_trajectory():
                 q += dt * v
                 qs.append(q)
             np.testing.assert_allclose(np.asarray(obs[row, :, 0]), qs, atol=1e-12, rtol=0)
-        np.testing.assert_array_equal(np.asarray(reward),
-                                      np.asarray(pend.in_reward_zone(obs[..., 0])).astype(float))
+        want, clear = _zone_reference(obs[..., 0])
+        np.testing.assert_array_equal(np.asarray(reward)[clear], want[clear])
         assert not np.asarray(done).any()
         # the MJX env under the same policy: the same trajectory to float rounding
         mjx_env = pend.PendulumEnv(simulator="mjx", dtype=jnp.float64, damping=0.2)

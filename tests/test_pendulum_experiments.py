@@ -125,7 +125,10 @@ def test_bench_quick(tmp_path):
     assert {r["simulator"] for r in s["rows"]} == {"mjx", "analytic"}
     for r in s["rows"]:
         assert r["run_s_median"] > 0 and r["compile_s"] > 0
-        assert r["steps_per_s"] == pytest.approx(r["histories_per_s"] * r["steps"])
+        # the rates from the raw timings: median of the repeats, batch x steps per second
+        assert np.median(r["run_s_all"]) == pytest.approx(r["run_s_median"], abs=1e-5)
+        assert r["steps_per_s"] == pytest.approx(r["batch"] * r["steps"] / r["run_s_median"])
+        assert r["us_per_step"] == pytest.approx(1e6 * r["run_s_median"] / r["steps"])
 
 
 def test_bench_unroll_auto_is_resolved(tmp_path):

@@ -31,8 +31,9 @@ def test_unrolls_are_positive_and_fall_with_the_batch():
             assert tuning.scan_unroll_for(simulator, b, "cpu") == 1
         assert tuning.scan_unroll_for("mjx", b, "gpu") == 1
     gpu = [tuning.scan_unroll_for("analytic", b, "gpu") for b in BATCHES]
-    assert all(isinstance(k, int) and k >= 1 for k in gpu)
-    assert gpu == sorted(gpu, reverse=True)  # a larger batch never unrolls more
+    # the measured choice (docs/PERFORMANCE.md, "Analytic twin on GPUs"), written out here
+    # rather than read from tuning.TWIN_GPU_UNROLL: 16 up to 2^18 rollouts, then 4
+    assert gpu == [16, 16, 16, 16, 16, 4, 4, 4]
 
 
 def _all_unrolls():
