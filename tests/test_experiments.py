@@ -56,9 +56,13 @@ def _check_run(out: Path, name: str, num_runs: int, *, max_points: int = 300):
     return c, s
 
 
-def _monotone(curve, maximize=True):
-    d = np.diff(curve, axis=-1)
-    return np.all(d >= -1e-3) if maximize else np.all(d <= 1e-3)
+def _monotone(c, maximize=True):
+    """The best sample so far is at least as good as every mean of samples so far (not a
+    re-check of the running maximum that defines it)."""
+    mean, best = c["mean_reward"], c["best_so_far"]
+    if maximize:
+        return np.all(best >= np.maximum.accumulate(mean, axis=-1) - 1e-3)
+    return np.all(best <= np.minimum.accumulate(mean, axis=-1) + 1e-3)
 
 
 def _check_manifest(out: Path, figure: str, experiment: str):
@@ -85,7 +89,7 @@ def test_fig2_quick(tmp_path):
     assert [r["algorithm"] for r in res["rows"]] == ["SyS-MPGPE", "PGPE", "MPGPE"]
     for name in ("sys_mpgpe", "pgpe", "mpgpe"):
         c, s = _check_run(out, name, 3)
-        assert _monotone(c["best_so_far"])
+        assert _monotone(c)
         assert c["evaluations"][-1] == 4000
         # every value is a 10-D Rastrigin value: between 0 and the maximum
         assert np.all(c["best_so_far"] <= 10 * 40.3533 + 1e-2) and np.all(c["best_so_far"] >= 0)
@@ -141,7 +145,7 @@ def test_fig3_fig4_quick(tmp_path, module, fig, maximize):
     assert res["es_choice"].startswith(f"({chosen['mu']},{chosen['lambda']})")
     for name in ("sys_mpgpe", "pgpe", "es"):
         c, s = _check_run(out, name, 3)
-        assert _monotone(c["best_so_far"], maximize)
+        assert _monotone(c, maximize)
         assert s["maximize"] is maximize
     for mu, lam in ((6, 36), (15, 100)):
         _check_run(out / "es_search", f"es_{mu}_{lam}_none", 2)
@@ -149,7 +153,7 @@ def test_fig3_fig4_quick(tmp_path, module, fig, maximize):
         assert [r["algorithm"] for r in res["rows"]][-2:] == ["evosax PGPE", "evosax SNES"]
         for name in ("evosax_pgpe", "evosax_snes"):
             c, _ = _check_run(out, name, 3)
-            assert _monotone(c["best_so_far"]) and c["evaluations"][-1] <= 3000
+            assert _monotone(c) and c["evaluations"][-1] <= 3000
             assert np.all(c["best_so_far"] <= 8 * 40.3533 + 1e-2)
     _check_png(out / f"{fig}.png")
     _check_manifest(out, fig, module)

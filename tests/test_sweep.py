@@ -77,12 +77,13 @@ def test_tiny_sweep_end_to_end(tmp_path, capsys):
         assert L == 8 and d["evaluations"][-1] <= 400
         for k in ("best_so_far", "center_reward", "mean_reward"):
             assert d[k].shape == (R, L) and np.all(np.isfinite(d[k]))
-        assert np.all(np.diff(d["best_so_far"], axis=1) >= 0)  # maximising: never worse
+        # maximising: the best sample so far is at least every mean of samples so far
+        assert np.all(d["best_so_far"] >= np.maximum.accumulate(d["mean_reward"], axis=1) - 1e-4)
         # run axis (setting, seed, run): per-run hyperparameters and seed labels
         np.testing.assert_allclose(d["hp_lr_mu"], np.repeat([0.05, 0.2], 4))
-        np.testing.assert_allclose(d["hp_lr_sigma"], d["hp_lr_mu"])  # tied
+        np.testing.assert_allclose(d["hp_lr_sigma"], np.repeat([0.05, 0.2], 4))  # tied
         if g.startswith("sysmpgpe"):
-            np.testing.assert_allclose(d["hp_lr_pi"], d["hp_lr_mu"] / 2)
+            np.testing.assert_allclose(d["hp_lr_pi"], np.repeat([0.025, 0.1], 4))
         np.testing.assert_array_equal(d["seed"], np.tile([0, 0, 1, 1], 2))
         np.testing.assert_array_equal(d["setting"], np.repeat([0, 1], 4))
         # every run had its own key: no two runs share a trajectory
