@@ -120,6 +120,22 @@ def test_a_mixture_engine_needs_compatible_switches():
         jpgpe.ES(2, tau_local=-0.1)
     with pytest.raises(ValueError, match="init_std must be finite and > 0"):
         jpgpe.SysMPGPE(2, init_std=0.0)
+    with pytest.raises(ValueError, match="num_offspring must be an integer >= 1, got 0"):
+        jpgpe.ES(2, num_offspring=0)
+    with pytest.raises(ValueError, match="num_parents must be an integer >= 1, got 0"):
+        jpgpe.ES(2, num_parents=0)
+    with pytest.raises(ValueError, match="min_step must be finite and > 0"):
+        jpgpe.ES(2, min_step=0.0)
+    with pytest.raises(ValueError, match=r"mean must have shape \(2,\) \(num_params\)"):
+        jpgpe.ES(2).init(jax.random.key(0), mean=np.zeros(3))
+    with pytest.raises(TypeError, match=r"lr_pi does not apply \(use jpgpe.SysMPGPE or "
+                                        r"jpgpe.MPGPE for a mixture\)$"):
+        jpgpe.PGPE(2, lr_pi=0.1)
+    # the front-ends fix their sampling: it is not an option of theirs
+    with pytest.raises(TypeError, match="multiple values for keyword argument 'sampling'"):
+        jpgpe.SysMPGPE(2, sampling="baseline")
+    with pytest.raises(TypeError, match="multiple values for keyword argument 'sampling'"):
+        jpgpe.MPGPE(2, sampling="symmetric")
     for bad in (-0.1, 1.0):
         with pytest.raises(ValueError, match=r"min_weight must lie in \[0, 1\)"):
             jpgpe.SysMPGPE(2, min_weight=bad)

@@ -126,3 +126,15 @@ def test_es_beats_random_search_at_equal_budget_on_a_sphere():
     assert res.best_reward.max() < random_best / 1000, (res.best_reward, random_best)
     # the centre (best parent of the last generation) is as good as the best sample seen
     assert np.all(np.asarray(sphere(res.center_params)) < random_best / 1000)
+
+
+def test_the_state_keeps_its_dtype():
+    """A float32 ES under x64 keeps float32 offspring, steps and parents; float64 stays."""
+    with jax.enable_x64(True):
+        for dtype in (jnp.float32, jnp.float64):
+            s = jpgpe.ES(3, (-1.0, 1.0), num_parents=2, num_offspring=5, dtype=dtype)
+            state = s.init(jax.random.key(0))
+            offspring, ask = s.ask(jax.random.key(1), state)
+            new = s.tell(state, ask, jnp.arange(5.0, dtype=dtype))
+            for leaf in (offspring, ask.steps, new.parents, new.steps, new.parent_rewards):
+                assert leaf.dtype == dtype

@@ -162,3 +162,69 @@ def test_a_resumed_run_evaluates_only_the_updates_after_its_checkpoint(tmp_path,
     jpgpe.optimize(s, done, jax.random.key(2), resume=True, **kw)
     jax.effects_barrier()
     assert chunks == [] and not [1 for _, p, _ in done.log if p.shape[0] == 4]
+
+
+def test_bare_loop_passes_its_unroll_to_the_scan():
+    """unroll is a speed knob: the compiled loop runs 12 updates in 3 iterations of 4."""
+    s = jpgpe.PGPE(2, BOX)
+    run = jpgpe.loop.bare_loop(s, sphere, 12, unroll=4)
+    state = s.init(jax.random.key(0))
+    text = jax.jit(run).lower(state, jax.random.key(1)).compile().as_text()
+    assert '"known_trip_count":{"n":"3"}' in text
+
+
+def test_a_warm_start_must_be_a_result():
+    s = jpgpe.PGPE(2, BOX)
+    with pytest.raises(TypeError, match="warm_start must be the OptimizeResult of an earlier "
+                                        "optimize call, got dict"):
+        jpgpe.optimize(s, sphere, jax.random.key(0), num_evaluations=20, progress=False,
+                       warm_start={"best_reward": 1.0})
+
+
+class FakeBar:
+    """Stands in for tqdm: records what the progress bar is told."""
+
+    made = []
+
+    def __init__(self, total, initial, **kw):
+        self.total, self.initial, self.kw, self.updates, self.postfix = total, initial, kw, [], []
+        FakeBar.made.append(self)
+
+    def update(self, n):
+        self.updates.append(n)
+
+    def set_postfix(self, refresh=True, **kw):
+        self.postfix.append((kw, refresh))
+
+    def write(self, text, file=None):
+        self.postfix.append((text, None))
+
+    def close(self):
+        pass
+
+
+def test_the_progress_bar_counts_evaluations_per_run_and_shows_the_best(monkeypatch, tmp_path):
+    from jpgpe.loop import progress
+
+    monkeypatch.setattr(progress, "tqdm", FakeBar)
+    s = jpgpe.PGPE(3, BOX, num_pairs=2)
+    fit = Recorder(scale=-1.0)  # minimise |x - 0.5|²
+    kw = dict(num_evaluations=4 * 30, num_runs=2, num_log_points=4, maximize=False)
+    res = jpgpe.optimize(s, fit, jax.random.key(0), progress=True, **kw)
+    bar, = FakeBar.made
+    assert (bar.total, bar.initial) == (120, 0) and bar.kw["unit"] == "eval"
+    assert sum(bar.updates) == 120 and all(n > 0 for n in bar.updates)
+    # every update ends at a chunk boundary: 32, 64, 96 or 120 evaluations
+    assert set(np.cumsum(bar.updates)) <= {32, 64, 96, 120}
+    (last, refresh) = bar.postfix[-1]
+    assert refresh is False and last == {"best": f"{res.best_reward.min():.6g}"}
+    assert float(last["best"]) > 0  # in fitness units, not the negated rewards
+    # a resumed run's bar starts where the checkpoint left off
+    FakeBar.made.clear()
+    path = os.path.join(tmp_path, "c.npz")
+    jpgpe.optimize(s, fit, jax.random.key(0), progress=False, checkpoint_path=path, **kw)
+    jpgpe.optimize(s, fit, jax.random.key(0), progress=True, checkpoint_path=path, resume=True,
+                   **kw)
+    bar = FakeBar.made[-1]
+    assert (bar.total, bar.initial, sum(bar.updates)) == (120, 120, 0)
+    assert any("resumed at 120 evaluations per run" in str(t) for t, _ in bar.postfix)
