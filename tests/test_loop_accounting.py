@@ -228,3 +228,44 @@ def test_the_progress_bar_counts_evaluations_per_run_and_shows_the_best(monkeypa
     bar = FakeBar.made[-1]
     assert (bar.total, bar.initial, sum(bar.updates)) == (120, 120, 0)
     assert any("resumed at 120 evaluations per run" in str(t) for t, _ in bar.postfix)
+
+
+def test_a_checkpoint_is_resumed_only_by_the_same_run(tmp_path):
+    """Each part of the fingerprint on its own: a run that differs only in it is refused,
+    by name, instead of continuing someone else's run."""
+    path = os.path.join(tmp_path, "c.npz")
+    s = jpgpe.SysMPGPE(3, BOX, num_components=2)
+    kw = dict(num_evaluations=20, num_log_points=2, progress=False, checkpoint_path=path)
+    jpgpe.optimize(s, sphere, jax.random.key(5), **kw)
+    cases = [  # (strategy, fitness, key, the fingerprint entry named)
+        (jpgpe.SysMPGPE(3, (-2.0, 2.0), num_components=2), sphere, 5,
+         'strategy: checkpoint has "SysMPGPE(num_params=3, init_interval=(-3.0, 3.0)'),
+        (s, lambda x, key: sphere(x), 5, "fitness: checkpoint has 'plain', this run has 'keyed'"),
+        (s, sphere, 6, "key: checkpoint has [0, 5], this run has [0, 6]"),
+    ]
+    for strategy, fitness, seed, named in cases:
+        with pytest.raises(jpgpe.CheckpointError, match="belongs to a different run") as err:
+            jpgpe.optimize(strategy, fitness, jax.random.PRNGKey(seed), resume=True, **kw)
+        assert named in str(err.value), str(err.value)
+    # the same run resumes (here: a finished one, nothing left to do)
+    again = jpgpe.optimize(s, sphere, jax.random.PRNGKey(5), resume=True, **kw)
+    assert again.evaluations[-1] == 20
+
+
+def test_keys_may_be_given_as_raw_uint32_data():
+    from jpgpe.loop import keys
+
+    raw = np.array([0, 5], np.uint32)  # what jax.random.PRNGKey(5) holds
+    np.testing.assert_array_equal(keys.raw_key(raw), [0, 5])
+    assert isinstance(keys.raw_key(raw), jax.Array)
+    s = jpgpe.PGPE(2, BOX)
+    kw = dict(num_evaluations=8, num_runs=2, num_log_points=1, progress=False)
+    a = jpgpe.optimize(s, sphere, raw, **kw)
+    b = jpgpe.optimize(s, sphere, jax.random.key(5), **kw)
+    np.testing.assert_array_equal(a.best_params, b.best_params)
+    for bad, shape in ((np.zeros(3, np.uint32), r"uint32\(3,\)"), ([0, 5], r"int32\(2,\)"),
+                       (np.zeros(2, np.float32), r"float32\(2,\)"),
+                       (np.zeros((3, 2), np.uint32), r"uint32\(3, 2\)")):
+        with pytest.raises(TypeError, match=r"^key must be one PRNG key \(jax.random.key or "
+                                            r"PRNGKey\) or num_runs of them, got " + shape):
+            keys.raw_key(bad, num_runs=2)
