@@ -269,3 +269,16 @@ def test_keys_may_be_given_as_raw_uint32_data():
         with pytest.raises(TypeError, match=r"^key must be one PRNG key \(jax.random.key or "
                                             r"PRNGKey\) or num_runs of them, got " + shape):
             keys.raw_key(bad, num_runs=2)
+
+
+def test_bad_loop_arguments_are_named_in_the_error():
+    s = jpgpe.PGPE(3, BOX, num_pairs=5)
+    key = jax.random.key(0)
+    with pytest.raises(ValueError, match="num_log_points must be an integer >= 1, got 0"):
+        jpgpe.optimize(s, sphere, key, num_evaluations=100, num_log_points=0)
+    with pytest.raises(ValueError, match="checkpoint_every must be an integer >= 1, got 0"):
+        jpgpe.optimize(s, sphere, key, num_evaluations=100, checkpoint_every=0)
+    with pytest.raises(ValueError, match=r"fitness_fn must map a \(10, 3\) batch to shape "
+                                         r"\(10,\) \(one reward per parameter vector\), "
+                                         r"got \(10, 3\)"):
+        jpgpe.optimize(s, lambda x: x, key, num_evaluations=100)
