@@ -282,3 +282,47 @@ def test_bad_loop_arguments_are_named_in_the_error():
                                          r"\(10,\) \(one reward per parameter vector\), "
                                          r"got \(10, 3\)"):
         jpgpe.optimize(s, lambda x: x, key, num_evaluations=100)
+
+
+def test_a_warm_start_keeps_the_hyperparameters_of_the_runs_it_continues():
+    s = jpgpe.SysMPGPE(3, BOX, num_components=2)
+    hp = s.default_hyperparams()._replace(lr_mu=np.array([0.05, 0.3]))
+    kw = dict(num_runs=2, num_log_points=2, progress=False)
+    first = jpgpe.optimize(s, sphere, jax.random.key(1), num_evaluations=20, hyperparams=hp, **kw)
+    rest = jpgpe.optimize(s, sphere, jax.random.key(1), num_evaluations=20, warm_start=first, **kw)
+    np.testing.assert_array_equal(rest.hyperparams.lr_mu, [0.05, 0.3])
+    np.testing.assert_array_equal(rest.final_state.hyperparams.lr_mu, np.float32([0.05, 0.3]))
+
+
+def test_known_optimum_and_max_reward_together_are_refused():
+    s = jpgpe.SysMPGPE(3, BOX, max_reward=0.0)
+    with pytest.raises(ValueError, match=r"^give the known optimum once: known_optimum= \(in "
+                                        r"fitness units\) or the strategy's max_reward"):
+        jpgpe.optimize(s, sphere, jax.random.key(0), num_evaluations=20, known_optimum=0.0,
+                       progress=False)
+
+
+def test_fitness_values_are_cast_to_the_strategys_dtype():
+    """A float64 (or integer) fitness of a float32 strategy: rewards in float32, so the
+    carried best reward keeps its dtype."""
+    with jax.enable_x64(True):
+        s = jpgpe.PGPE(2, BOX, dtype=jnp.float32)
+        for fn in (lambda x: -jnp.sum(x.astype(jnp.float64) ** 2, -1),
+                   lambda x: jnp.round(10 * x[:, 0]).astype(jnp.int32)):
+            res = jpgpe.optimize(s, fn, jax.random.key(0), num_evaluations=20, num_runs=2,
+                                 num_log_points=2, progress=False)
+            assert res.best_reward.dtype == np.float32
+            assert np.asarray(res.final_state.best_reward).dtype == np.float32
+
+
+def test_the_kinds_of_fitness_are_named():
+    from jpgpe.loop import fitness
+
+    plain = fitness.as_fitness(sphere)
+    keyed = fitness.as_fitness(lambda x, key: sphere(x))
+    stateful = fitness.as_fitness(Recorder())
+    assert [f.kind for f in (plain, keyed, stateful)] == ["plain", "keyed", "stateful"]
+    assert [f.uses_key for f in (plain, keyed, stateful)] == [False, True, True]
+    x = jnp.ones((2, 3))
+    np.testing.assert_array_equal(plain.evaluate(x, None, ())[0], sphere(x))
+    assert plain.init_state(jax.random.key(0)) == () == keyed.init_state(jax.random.key(0))
