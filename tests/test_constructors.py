@@ -100,7 +100,9 @@ def test_every_argument_reaches_the_strategy():
 
 
 def test_a_mixture_engine_needs_compatible_switches():
-    with pytest.raises(ValueError, match="symmetric sampling needs responsibilities='simplified'"):
+    with pytest.raises(ValueError, match=(
+            r"^symmetric sampling needs responsibilities='simplified': the full mixture is not "
+            r"symmetric about one mean \(paper Sec. II-F\); use sampling='baseline' for exact$")):
         jpgpe.MixturePGPE(2, sampling="symmetric", responsibilities="exact")
     with pytest.raises(ValueError, match="responsibilities must be one of"):
         jpgpe.MixturePGPE(2, sampling="baseline", responsibilities="full")
@@ -108,8 +110,14 @@ def test_a_mixture_engine_needs_compatible_switches():
         jpgpe.MixturePGPE(2, sampling="baseline", num_pairs=2)
     with pytest.raises(ValueError, match="num_samples does not apply to sampling='symmetric'"):
         jpgpe.MixturePGPE(2, sampling="symmetric", num_samples=2)
-    with pytest.raises(TypeError, match="optimizer must be an optax.GradientTransformation"):
+    with pytest.raises(TypeError, match=r"^optimizer must be an optax.GradientTransformation "
+                                        r"\(e.g. optax.adam\(1.0\)\), got object$"):
         jpgpe.MixturePGPE(2, optimizer=object())
+    with pytest.raises(ValueError, match="^num_params must be an integer >= 1, got 0$"):
+        jpgpe.SysMPGPE(0)
+    with pytest.raises(TypeError, match=r"^hyperparams must be a MixtureHyperparams \(from "
+                                        r"SysMPGPE.default_hyperparams\(\)\), got dict$"):
+        jpgpe.SysMPGPE(2).init(jax.random.key(0), {"lr_mu": 0.1})
     with pytest.raises(TypeError, match="min_factor must be a real number"):
         jpgpe.MixturePGPE(2, min_factor="low")
     with pytest.raises(ValueError, match="max_reward must be finite"):
@@ -161,3 +169,24 @@ def test_sample_axes_name_the_leading_axis_of_every_ask_leaf(make, axes):
     for name, leaf in zip(names, leaves):
         assert leaf.shape[0] == axes[name], (name, leaf.shape)
     assert set(names) == ({"pairs"} if "pairs" in axes else {"population"})
+
+
+@pytest.mark.parametrize("make", [
+    lambda d: jpgpe.PGPE(3, num_pairs=2, dtype=d),
+    lambda d: jpgpe.PGPE(3, sampling="baseline", num_samples=2, dtype=d),
+    lambda d: jpgpe.MPGPE(3, num_components=3, num_samples=2, dtype=d),
+    lambda d: jpgpe.SysMPGPE(3, num_components=3, dtype=d),
+    lambda d: jpgpe.SysMPGPE(3, num_components=3, num_pairs=2, dtype=d),
+], ids=["PGPE", "PGPE-baseline", "MPGPE", "SysMPGPE", "SysMPGPE-2pairs"])
+def test_a_strategy_keeps_its_dtype(make):
+    """Under x64 a float32 strategy stays float32 (state, population, ask state, the new
+    state), and a float64 one float64."""
+    with jax.enable_x64(True):
+        for dtype in (np.float32, np.float64):
+            s = make(dtype)
+            state = s.init(jax.random.key(0))
+            population, ask = s.ask(jax.random.key(1), state)
+            new = s.tell(state, ask, np.arange(s.population_size, dtype=dtype))
+            floats = [x for x in jax.tree.leaves((state, population, ask, new))
+                      if np.issubdtype(x.dtype, np.floating)]
+            assert {np.dtype(x.dtype) for x in floats} == {np.dtype(dtype)}, s

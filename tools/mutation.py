@@ -4,6 +4,7 @@
     python -m tools.mutation                      # the sampled run documented in docs/TESTING.md
     python -m tools.mutation --rate 1             # every mutant (hours on two cores)
     python -m tools.mutation --files jpgpe/es.py  # one module
+    python -m tools.mutation --survivors          # only the last run's survivors (new tests)
     python -m tools.mutation --report-only        # the table of the last run, no new run
 
 What is mutated, which tests run and how, is ``[tool.mutmut]`` in pyproject.toml: the
@@ -133,6 +134,8 @@ def main(argv=None) -> int:
     p.add_argument("--files", default=None,
                    help="comma-separated source files (as jpgpe/es.py); default: all mutated")
     p.add_argument("--max-children", type=int, default=2, help="mutants tested at once")
+    p.add_argument("--survivors", action="store_true",
+                   help="test again only the sampled mutants that survived (or were not run)")
     p.add_argument("--report-only", action="store_true")
     args = p.parse_args(argv)
     env = environment()
@@ -142,6 +145,9 @@ def main(argv=None) -> int:
         subprocess.run([sys.executable, "-c", GENERATE], cwd=ROOT, env=env, check=True)
         selection = chosen(files, args.rate, args.min_per_file)
         names = [n for ns in selection.values() for n in ns]
+        if args.survivors:
+            codes = {n: c for m in metas().values() for n, c in m["exit_code_by_key"].items()}
+            names = [n for n in names if codes[n] not in KILLED]
         print(f"testing {len(names)} mutants of {len(selection)} files", flush=True)
         subprocess.run(["mutmut", "run", "--max-children", str(args.max_children), *names],
                        cwd=ROOT, env=env)
