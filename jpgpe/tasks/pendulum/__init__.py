@@ -17,7 +17,9 @@ Modules, one job each:
   MJX / Brax / Playground style, observation ``[qpos, qvel]``;
 * :mod:`.policy` -- the paper's controller, a ``(params, obs) -> action`` function;
 * :mod:`.rollout` -- episodes of any env under any policy (``lax.scan`` over ``env.step``);
-* :mod:`.task` -- :class:`Pendulum`, env + controller as a fitness function.
+* :mod:`.task` -- :class:`Pendulum`, env + controller as a fitness function, and
+  :func:`pybrain_pendulum`, the author's public PyBrain pole as a configuration of it;
+* :mod:`.variants` -- many variants in one compiled rollout (constants as traced values).
 
 Physics (both simulators): point-mass-like pole, 1 kg at 1 m (tiny inertia ``POLE_INERTIA``
 about its centre of mass so MuJoCo has a valid body), g = 9.81 m/s^2, viscous joint damping
@@ -42,15 +44,20 @@ from jpgpe.tasks.pendulum.mjcf import make_mjcf
 from jpgpe.tasks.pendulum.physics import (DEFAULT_DAMPING, DEFAULT_DT, DEFAULT_NUM_STEPS,
                                           DEFAULT_TORQUE_RATIO, GRAVITY, LENGTH, MASS,
                                           NUM_PARAMS, PENDULUM_INIT_INTERVAL, POLE_INERTIA,
-                                          REWARD_ZONE, distance_from_upright,
-                                          energy_pumping_reversals, in_reward_zone,
-                                          wrap_angle)
+                                          POLES, PYBRAIN_POLE, REWARD_ZONE, Pole,
+                                          distance_from_upright, energy_pumping_reversals,
+                                          in_reward_zone, pumping_reversals, wrap_angle)
 from jpgpe.tasks.pendulum.policy import make_paper_controller, paper_controller
 from jpgpe.tasks.pendulum.rollout import episode, rollout_returns, rollout_steps
-from jpgpe.tasks.pendulum.task import Pendulum
+from jpgpe.tasks.pendulum.task import Pendulum, pybrain_pendulum
 
 __all__ = [
     "Pendulum",
+    "pybrain_pendulum",
+    "Pole",
+    "POLES",
+    "PYBRAIN_POLE",
+    "pumping_reversals",
     "PENDULUM_INIT_INTERVAL",
     "NUM_PARAMS",
     "REWARD_ZONE",

@@ -30,7 +30,7 @@ import jax.numpy as jnp
 from jpgpe.tasks.pendulum import simulators
 from jpgpe.tasks.pendulum.mjcf import JACOBIANS, make_mjcf
 from jpgpe.tasks.pendulum.physics import (DEFAULT_DAMPING, DEFAULT_DT, DEFAULT_TORQUE_RATIO,
-                                          HINGE_INERTIA, REWARD_ZONE, distance_from_upright,
+                                          POLES, REWARD_ZONE, distance_from_upright,
                                           torque_limit)
 from jpgpe.validation import non_negative, one_of, positive
 
@@ -64,6 +64,10 @@ class PendulumEnv:
       dtype: jnp.float32 or jnp.float64 (float64 needs ``jax_enable_x64``).
       jacobian: MuJoCo's ``jacobian`` option ("auto", "sparse", "dense"); MJX only, it
         changes the speed and float rounding, not the physics (see :func:`make_mjcf`).
+      pole: "point" (1 kg at 1 m, the default) or "pybrain" (PyBrain's box pole), see
+        :data:`~.physics.POLES`; ``torque_ratio`` is relative to its m g l.
+      coulomb: Coulomb (dry) joint friction bound in N m (MuJoCo ``frictionloss``; the
+        analytic twin's closed form, :func:`~.simulators.coulomb_friction`).
     """
 
     torque_ratio: float = DEFAULT_TORQUE_RATIO
@@ -72,6 +76,8 @@ class PendulumEnv:
     simulator: str = "mjx"
     dtype: Any = jnp.float32
     jacobian: str = "auto"
+    pole: str = "point"
+    coulomb: float = 0.0
 
     observation_size = 2
     action_size = 1
@@ -79,10 +85,12 @@ class PendulumEnv:
     def __post_init__(self):
         one_of("simulator", self.simulator, SIMULATORS)
         one_of("jacobian", self.jacobian, JACOBIANS)
+        one_of("pole", self.pole, tuple(POLES))
         positive("torque_ratio", self.torque_ratio)
         positive("dt", self.dt)
         non_negative("damping", self.damping)
-        for name in ("torque_ratio", "damping", "dt"):
+        non_negative("coulomb", self.coulomb)
+        for name in ("torque_ratio", "damping", "dt", "coulomb"):
             object.__setattr__(self, name, float(getattr(self, name)))
         dtype = jnp.dtype(self.dtype)
         if dtype not in DTYPES:
@@ -92,16 +100,19 @@ class PendulumEnv:
     @property
     def u_max(self) -> float:
         """Motor torque limit in N m."""
-        return torque_limit(self.torque_ratio)
+        if self.pole == "point":
+            return torque_limit(self.torque_ratio)
+        return self.torque_ratio * POLES[self.pole].gravity_torque
 
     @property
     def inertia(self) -> float:
         """Moment of inertia about the hinge, kg m^2."""
-        return HINGE_INERTIA
+        return POLES[self.pole].inertia
 
     @property
     def mjcf(self) -> str:
-        return make_mjcf(self.u_max, self.damping, self.dt, self.jacobian)
+        return make_mjcf(self.u_max, self.damping, self.dt, self.jacobian,
+                         pole=POLES[self.pole], frictionloss=self.coulomb)
 
     def mj_model(self):
         """A fresh ``mujoco.MjModel`` of this pendulum (for the C simulator or a viewer)."""
@@ -113,7 +124,11 @@ class PendulumEnv:
     def backend(self) -> simulators.Simulator:
         """The :class:`~.simulators.Simulator` that ``simulator`` names (built on first use)."""
         if self.simulator == "analytic":
-            return simulators.analytic(self.u_max, self.damping, self.dt, self.dtype)
+            pole = POLES[self.pole]
+            return simulators.analytic(self.u_max, self.damping, self.dt, self.dtype,
+                                       inertia=pole.inertia,
+                                       gravity_torque=pole.gravity_torque,
+                                       coulomb=self.coulomb)
         return simulators.mjx(self.mjcf, self.dtype)
 
     def check_dtype_enabled(self):

@@ -19,7 +19,9 @@ from jpgpe import tuning
 from jpgpe.tasks.pendulum.env import PendulumEnv
 from jpgpe.tasks.pendulum.physics import (DEFAULT_DAMPING, DEFAULT_DT, DEFAULT_NUM_STEPS,
                                           DEFAULT_TORQUE_RATIO, NUM_PARAMS,
-                                          PENDULUM_INIT_INTERVAL, wrap_angle)
+                                          PENDULUM_INIT_INTERVAL, PYBRAIN_ANGLE_SCALE,
+                                          PYBRAIN_COULOMB, PYBRAIN_NUM_STEPS, PYBRAIN_POLE,
+                                          PYBRAIN_U_MAX, PYBRAIN_VELOCITY_SCALE, wrap_angle)
 from jpgpe.tasks.pendulum.policy import make_paper_controller
 from jpgpe.tasks.pendulum.rollout import episode, rollout_returns, rollout_steps
 from jpgpe.validation import positive_int
@@ -30,8 +32,8 @@ class Pendulum:
     """The pendulum task; ``rollout`` is a ready fitness function (reward is maximised).
 
     Args:
-      torque_ratio, damping, dt, simulator, dtype, jacobian: the environment's, see
-        :class:`~.env.PendulumEnv` (``simulator`` "mjx" or "analytic").
+      torque_ratio, damping, dt, simulator, dtype, jacobian, pole, coulomb: the
+        environment's, see :class:`~.env.PendulumEnv` (``simulator`` "mjx" or "analytic").
       num_steps: steps per episode (return is at most num_steps).
       angle_scale, velocity_scale, angle_origin: the controller's input conventions, see
         :mod:`~.policy`.
@@ -54,6 +56,8 @@ class Pendulum:
     angle_origin: str = "down"
     scan_unroll: int | str = "auto"
     jacobian: str = "auto"
+    pole: str = "point"
+    coulomb: float = 0.0
     env: PendulumEnv = dataclasses.field(init=False, repr=False, compare=False)
     policy: Any = dataclasses.field(init=False, repr=False, compare=False)
 
@@ -62,11 +66,11 @@ class Pendulum:
 
     def __post_init__(self):
         env = PendulumEnv(self.torque_ratio, self.damping, self.dt, self.simulator,
-                          self.dtype, self.jacobian)
+                          self.dtype, self.jacobian, pole=self.pole, coulomb=self.coulomb)
         policy = make_paper_controller(self.angle_scale, self.velocity_scale,
                                        self.angle_origin)
         settings = {name: getattr(env, name) for name in ("torque_ratio", "damping", "dt",
-                                                          "dtype")}
+                                                          "dtype", "coulomb")}
         settings.update(policy.keywords, num_steps=positive_int("num_steps", self.num_steps))
         if self.scan_unroll != "auto":
             settings["scan_unroll"] = positive_int('scan_unroll (or "auto")', self.scan_unroll)
@@ -175,3 +179,13 @@ class Pendulum:
     @functools.cached_property
     def _trajectories_jit(self):
         return jax.jit(lambda ws: self._unrolled(self._batch_record, ws.shape[0], ws))
+
+
+def pybrain_pendulum(**overrides) -> Pendulum:
+    """The PyBrain variant of the task (docs/lab-notes/FIG7_PREREGISTRATION.md): PyBrain's
+    box pole, Coulomb friction 0.05 N m, motor ``PYBRAIN_U_MAX``, inputs a/pi and omega/20,
+    1001 steps, no viscous damping; ``overrides`` go to :class:`Pendulum`."""
+    settings = dict(pole="pybrain", torque_ratio=PYBRAIN_U_MAX / PYBRAIN_POLE.gravity_torque,
+                    damping=0.0, coulomb=PYBRAIN_COULOMB, num_steps=PYBRAIN_NUM_STEPS,
+                    angle_scale=PYBRAIN_ANGLE_SCALE, velocity_scale=PYBRAIN_VELOCITY_SCALE)
+    return Pendulum(**{**settings, **overrides})

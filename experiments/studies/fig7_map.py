@@ -1,0 +1,121 @@
+"""The Fig. 7 map (issue 14): PGPE and SyS-MPGPE on 32 pre-registered pendulum variants.
+
+The design, outcomes and analysis are fixed in docs/lab-notes/FIG7_PREREGISTRATION.md:
+variants = pole {PyBrain box, ours} x friction {none, viscous 0.01, viscous 0.1, Coulomb
+0.05} x input scaling {raw, PyBrain} x episode length {1001, 2000}, the motor in each
+(pole, friction)'s 3-reversal band; algorithms PGPE and SyS-MPGPE with K in {2, 3, 5, 10} at
+the paper's Fig. 7 step sizes, one pair per update. Every run of every algorithm and variant
+advances in one compiled loop: per update each algorithm asks its pairs, all rollouts run in
+one batched scan of the analytic twin with the variants' constants as traced values
+(:mod:`jpgpe.tasks.pendulum.variants`), and each algorithm tells its rewards.
+
+Writes to --out: ``runs.npz`` (per run: final centre, its return and final angle, best
+sample, curves, SyS-MPGPE mixtures), ``cells.csv`` and ``summary.json`` (per cell counts and
+the pre-registered verdicts), ``map.png``, ``fig7.png`` and ``fig8.png`` (the PyBrain
+variant), ``manifest.json``.
+
+    python -m experiments.studies.fig7_map --variants pybrain --runs 10   # the CPU row
+    python -m experiments.studies.fig7_map                                 # the whole map
+    python -m experiments.studies.fig7_map --analyse results/fig7_map      # redo the report
+    python -m experiments.studies.fig7_map --quick
+"""
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+
+from jpgpe import presets
+from jpgpe.tasks.pendulum.physics import torque_limit
+
+from experiments.lib import cli, records
+from experiments.studies import fig7_map_report as report
+
+EXPERIMENT = "fig7_map"
+#: (algorithm, K) in registration order; cell index = variant index * 5 + algorithm index
+ALGORITHMS = (("PGPE", 1), ("SysMPGPE", 2), ("SysMPGPE", 3), ("SysMPGPE", 5), ("SysMPGPE", 10))
+#: friction level -> (viscous b in N m s, Coulomb bound in N m)
+FRICTIONS = {"none": (0.0, 0.0), "viscous0.01": (0.01, 0.0), "viscous0.1": (0.1, 0.0),
+             "coulomb0.05": (0.0, 0.05)}
+#: the PyBrain pole's motor per friction level: midpoints of the 3-reversal bands (N m)
+PYBRAIN_MOTOR = {"none": 0.203, "viscous0.01": 0.222, "viscous0.1": 0.424, "coulomb0.05": 0.253}
+POINT_MOTOR = torque_limit(0.25)
+PYBRAIN_VARIANT = "pybrain/coulomb0.05/pybrain/T1001"
+CURRENT_VARIANT = "point/viscous0.01/raw/T2000"
+
+
+def design() -> list[dict]:
+    """The 32 pre-registered variants in registration order (pole, friction, scaling, T)."""
+    out = []
+    for pole in ("pybrain", "point"):
+        for friction, (b, f) in FRICTIONS.items():
+            for scaling in ("raw", "pybrain"):
+                for steps in (1001, 2000):
+                    u = PYBRAIN_MOTOR[friction] if pole == "pybrain" else POINT_MOTOR
+                    out.append(dict(index=len(out), name=f"{pole}/{friction}/{scaling}/T{steps}",
+                                    pole=pole, friction=friction, scaling=scaling,
+                                    num_steps=steps, u_max=u, damping=b, coulomb=f))
+    return out
+
+
+def build_parser():
+    p = cli.make_parser(EXPERIMENT, __doc__, module=__spec__.name, runs=30,
+                        evaluations=100_000, log_points=100)
+    p.add_argument("--variants", default="all",
+                   help="'all', 'pybrain' (the PyBrain variant) or a comma list of indices")
+    p.add_argument("--step-unroll", type=cli.positive_int, default=1,
+                   help="time steps per iteration of the episode scan (speed only)")
+    p.add_argument("--max-run-seconds", type=cli.positive_float, default=None,
+                   help="stop (exit status 3) after the first chunk if the loop would take "
+                        "longer than this")
+    p.add_argument("--analyse", type=Path, default=None,
+                   help="only redo the report from this folder's runs.npz")
+    p.add_argument("--fig8-grid", type=cli.nonnegative_int, default=256,
+                   help="grid of the Fig. 8 slice (0: no slice)")
+    return p
+
+
+def select(spec: str) -> list[dict]:
+    """The variants ``--variants`` names."""
+    variants = design()
+    if spec == "all":
+        return variants
+    if spec == "pybrain":
+        return [v for v in variants if v["name"] == PYBRAIN_VARIANT]
+    return [variants[int(i)] for i in spec.split(",") if i]
+
+
+def strategy_of(name: str, k: int):
+    """The algorithm at the paper's Fig. 7 step sizes, one pair per update, float32."""
+    import jax.numpy as jnp
+
+    extra = {} if name == "PGPE" else {"num_components": k}
+    return presets.build(name, 3, presets.PENDULUM_INTERVAL, num_pairs=1, dtype=jnp.float32,
+                         **presets.rates_for(name, presets.FIG7_RATES), **extra)
+
+
+def main(argv=None):
+    args = cli.parse_args(build_parser(), argv,
+                          quick=dict(runs=2, evaluations=400, log_points=4, fig8_grid=16))
+    if args.analyse is not None:
+        return report.report(args.analyse, fig8_grid=args.fig8_grid)
+    from experiments.studies import fig7_map_run as run
+
+    variants = select(args.variants)
+    if args.quick:  # short episodes, same code
+        variants = [dict(v, num_steps=v["num_steps"] // 25) for v in variants]
+    meta = records.metadata(args, variants=variants, algorithms=ALGORITHMS,
+                            rates=dict(presets.FIG7_RATES))
+    t0 = time.perf_counter()
+    arrays, timing = run.run_map(variants, ALGORITHMS, strategy_of, args)
+    meta["timing"] = {**timing, "total_s": time.perf_counter() - t0}
+    np.savez_compressed(args.out / "runs.npz", **arrays)
+    records.write_json(args.out / "meta.json", meta)
+    summary = report.report(args.out, fig8_grid=args.fig8_grid)
+    records.write_manifest(args.out, meta, figure="fig7", experiment=EXPERIMENT)
+    return summary
+
+
+if __name__ == "__main__":
+    main()

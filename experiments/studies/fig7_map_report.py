@@ -1,0 +1,139 @@
+"""The Fig. 7 map's report: per-cell counts, the pre-registered verdicts, and the figures.
+
+Reads ``runs.npz`` and ``meta.json`` of a :mod:`experiments.studies.fig7_map` folder and
+writes ``cells.csv``, ``summary.json``, ``map.png``, ``fig7.png`` and (``fig8_grid`` > 0)
+``fig8.png``. Outcomes and verdicts are those of docs/lab-notes/FIG7_PREREGISTRATION.md
+§4 and §6: a final centre *balances* when its return is at least T/4, *spins* when it does
+not and ends at least 2 full turns from the start.
+"""
+from __future__ import annotations
+
+import csv
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+from experiments.lib import records
+
+GROUPS = ("pgpe", "sys_mpgpe_k2", "sys_mpgpe_k3", "sys_mpgpe_k5", "sys_mpgpe_k10")
+LABELS = {"pgpe": "PGPE", **{f"sys_mpgpe_k{k}": f"SyS-MPGPE K={k}" for k in (2, 3, 5, 10)}}
+PYBRAIN_VARIANT = "pybrain/coulomb0.05/pybrain/T1001"
+
+
+def fisher_greater(a: int, n1: int, b: int, n2: int) -> float:
+    """One-sided Fisher exact p that a/n1 exceeds b/n2: P(X >= a), X hypergeometric."""
+    k, n = a + b, n1 + n2
+    total = math.comb(n, k)
+    return sum(math.comb(n1, x) * math.comb(n2, k - x)
+               for x in range(a, min(n1, k) + 1)) / total
+
+
+def labels(centre_return, final_qpos, num_steps):
+    """Per run: 'balancing', 'spinning' or 'other' (pre-registration §4)."""
+    bal = centre_return >= num_steps / 4
+    spin = ~bal & (np.abs(final_qpos) >= 4 * np.pi)
+    return np.where(bal, "balancing", np.where(spin, "spinning", "other"))
+
+
+def cell_rows(d, variants) -> list[dict]:
+    """One row per (variant, algorithm) present: counts and means."""
+    rows = []
+    for v in variants:
+        for g in GROUPS:
+            m = (d["group"] == g) & (d["variant_index"] == v["index"])
+            if not m.any():
+                continue
+            lab = labels(d["centre_return"][m], d["centre_final_qpos"][m], v["num_steps"])
+            rows.append({
+                "variant": v["name"], "variant_index": v["index"], "algorithm": g,
+                "runs": int(m.sum()), "centre_balancing": int((lab == "balancing").sum()),
+                "best_balancing": int((d["best_return"][m] >= v["num_steps"] / 4).sum()),
+                "centre_spinning": int((lab == "spinning").sum()),
+                "centre_other": int((lab == "other").sum()),
+                "centre_return_mean": round(float(d["centre_return"][m].mean()), 1),
+                "best_return_mean": round(float(d["best_return"][m].mean()), 1),
+                "final_mean_sample_return": round(float(d["mean_curve"][m, -1].mean()), 1),
+            })
+    return rows
+
+
+def verdict(sys_row: dict, pgpe_row: dict) -> dict:
+    """The pre-registered comparison of one SyS-MPGPE cell with PGPE on its variant."""
+    a, n1 = sys_row["centre_balancing"], sys_row["runs"]
+    b, n2 = pgpe_row["centre_balancing"], pgpe_row["runs"]
+    p_up, p_down = fisher_greater(a, n1, b, n2), fisher_greater(b, n2, a, n1)
+    contrast = (a >= 2 * n1 / 3 and b <= n2 / 3 and pgpe_row["centre_spinning"] >= n2 / 2
+                and p_up < 0.01)
+    return {"variant": sys_row["variant"], "algorithm": sys_row["algorithm"],
+            "p_sys_greater": p_up, "p_pgpe_greater": p_down, "contrast": bool(contrast),
+            "direction": bool(a > b and p_up < 0.05), "reversed": bool(b > a and p_down < 0.05)}
+
+
+def verdicts(rows) -> list[dict]:
+    """Every SyS-MPGPE cell's :func:`verdict` against the PGPE cell of its variant."""
+    pgpe = {r["variant"]: r for r in rows if r["algorithm"] == "pgpe"}
+    return [verdict(r, pgpe[r["variant"]]) for r in rows
+            if r["algorithm"] != "pgpe" and r["variant"] in pgpe]
+
+
+def totals(ver, variants) -> dict:
+    """The primary and secondary counts of pre-registration §6."""
+    names = [v["name"] for v in variants]
+
+    def count(key, only=None):
+        return sum(any(x[key] for x in ver if x["variant"] == n
+                       and (only is None or x["algorithm"] == only)) for n in names)
+
+    return {"variants_run": len(names),
+            "contrast_any_k": count("contrast"), "contrast_k10": count("contrast", "sys_mpgpe_k10"),
+            "direction_any_k": count("direction"), "reversed_any_k": count("reversed"),
+            "contrast_variants": [n for n in names if any(
+                x["contrast"] for x in ver if x["variant"] == n)]}
+
+
+def report(folder: Path, fig8_grid: int = 256) -> dict:
+    """Write the report files of ``folder``; returns the summary."""
+    folder = Path(folder)
+    d = dict(np.load(folder / "runs.npz"))
+    meta = json.loads((folder / "meta.json").read_text())
+    variants = meta["variants"]
+    rows = cell_rows(d, variants)
+    ver = verdicts(rows)
+    write_csv(folder / "cells.csv", rows)
+    summary = {"totals": totals(ver, variants), "cells": rows, "verdicts": ver,
+               "timing": meta.get("timing"), "command": meta.get("command"),
+               "machine": meta.get("machine"), "git_commit": meta.get("git_commit")}
+    records.write_json(folder / "summary.json", summary)
+    from experiments.studies import fig7_map_plots as plots
+
+    plots.map_figure(folder / "map.png", rows, ver, variants)
+    pyb = [v for v in variants if v["name"] == PYBRAIN_VARIANT]
+    if pyb:
+        plots.fig7_figure(folder / "fig7.png", d, pyb[0])
+        if fig8_grid:
+            plots.fig8_figure(folder / "fig8.png", pyb[0], fig8_grid)
+    print_cells(rows, ver, summary["totals"])
+    return summary
+
+
+def print_cells(rows, ver, tot) -> None:
+    """Every cell on stdout, with its verdict."""
+    by = {(x["variant"], x["algorithm"]): x for x in ver}
+    for r in rows:
+        x = by.get((r["variant"], r["algorithm"]))
+        mark = "" if x is None else (" CONTRAST" if x["contrast"] else " direction" if
+                                     x["direction"] else " reversed" if x["reversed"] else "")
+        print(f"{r['variant']:38s} {r['algorithm']:14s} centre {r['centre_balancing']:2d}/"
+              f"{r['runs']} best {r['best_balancing']:2d} spin {r['centre_spinning']:2d}"
+              f" centre mean {r['centre_return_mean']:7.1f}{mark}")
+    print(json.dumps(tot))
+
+
+def write_csv(path: Path, rows: list[dict]) -> None:
+    """``rows`` (dicts with the same keys) as CSV."""
+    with open(path, "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)

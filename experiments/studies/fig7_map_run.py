@@ -1,0 +1,169 @@
+"""The Fig. 7 map's compiled loop: every algorithm's runs on every variant, in lock-step.
+
+Per update, each algorithm group (PGPE, SyS-MPGPE with K = 2, 3, 5, 10) asks one pair per
+run; all pairs of all groups are simulated in one batched episode scan with per-rollout
+variant constants (:func:`jpgpe.tasks.pendulum.variants.returns`); each group tells its
+rewards (Eq. 14-16). ``log_points`` chunks of updates run as one jitted call each, followed by
+a simulation of every run's search centre (the curves).
+"""
+from __future__ import annotations
+
+import time
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from jpgpe.tasks.pendulum import variants as pv
+
+
+class Group(NamedTuple):
+    """One algorithm's runs over the selected variants (run r of variant v at v * runs + r)."""
+
+    slug: str
+    strategy: object
+    variant_index: np.ndarray  # (R,) index into the full design
+    run_index: np.ndarray  # (R,)
+    keys: jax.Array  # (R,) typed keys: fold_in(fold_in(key(seed), cell), run)
+
+
+def make_groups(variants, algorithms, strategy_of, runs: int, seed: int) -> list[Group]:
+    """The groups, with the pre-registered keys (cell = variant index * 5 + algorithm)."""
+    base = jax.random.key(seed)
+    vidx = np.repeat([v["index"] for v in variants], runs)
+    ridx = np.tile(np.arange(runs), len(variants))
+    groups = []
+    for a, (name, k) in enumerate(algorithms):
+        cells = jnp.asarray(vidx * len(algorithms) + a)
+        keys = jax.vmap(lambda c, r: jax.random.fold_in(jax.random.fold_in(base, c), r))(
+            cells, jnp.asarray(ridx))
+        slug = "pgpe" if name == "PGPE" else f"sys_mpgpe_k{k}"
+        groups.append(Group(slug, strategy_of(name, k), vidx, ridx, keys))
+    return groups
+
+
+def constants(variants, groups, dtype=jnp.float32) -> tuple[pv.Variant, pv.Variant]:
+    """The per-run and per-rollout (each run's pair) :class:`~pv.Variant` arrays."""
+    by_index = {v["index"]: pv.make_variant(v["pole"], v["u_max"], damping=v["damping"],
+                                            coulomb=v["coulomb"], scaling=v["scaling"],
+                                            num_steps=v["num_steps"]) for v in variants}
+    per_run = pv.stack([by_index[i] for g in groups for i in g.variant_index], dtype)
+    per_rollout = pv.Variant(*(np.repeat(x, 2) for x in per_run))
+    return per_run, per_rollout
+
+
+def make_chunk(groups, per_run, per_rollout, max_steps: int, length: int, unroll: int):
+    """``chunk(carry) -> (carry, centre returns, mean sample rewards)`` (per run):
+    ``length`` updates of every group, then every centre simulated. ``carry`` = per group (state, key, best
+    reward, best params)."""
+    def simulate(v, params):
+        return pv.returns(v, params, max_steps, unroll=unroll)
+
+    def update(carry, _):
+        asks, pops, keys = [], [], []
+        for g, (state, key, _, _) in zip(groups, carry):
+            k = jax.vmap(jax.random.split)(key)
+            pop, ask = jax.vmap(g.strategy.ask)(k[:, 1], state)
+            asks.append(ask), pops.append(pop), keys.append(k[:, 0])
+        flat = jnp.concatenate([p.reshape(-1, 3) for p in pops])
+        rewards = simulate(per_rollout, flat)[0]
+        out, start, means = [], 0, []
+        for g, (state, _, best, best_p), ask, pop, key in zip(groups, carry, asks, pops, keys):
+            r = rewards[start:start + pop.shape[0] * 2].reshape(pop.shape[0], 2)
+            start += pop.shape[0] * 2
+            state = jax.vmap(g.strategy.tell)(state, ask, r)
+            means.append(r.mean(axis=1))
+            i = jnp.argmax(r, axis=1)
+            top = jnp.take_along_axis(r, i[:, None], 1)[:, 0]
+            better = top > best
+            top_p = jnp.take_along_axis(pop, i[:, None, None], 1)[:, 0]
+            out.append((state, key, jnp.where(better, top, best),
+                        jnp.where(better[:, None], top_p, best_p)))
+        return tuple(out), jnp.concatenate(means)
+
+    def chunk(carry):
+        carry, means = jax.lax.scan(update, carry, None, length=length)
+        centres = jnp.concatenate([jax.vmap(g.strategy.center)(c[0])
+                                   for g, c in zip(groups, carry)])
+        return carry, simulate(per_run, centres)[0], means.mean(axis=0)
+
+    return jax.jit(chunk)
+
+
+def init_carry(groups):
+    """Every group's fresh states (``init`` with ``fold_in(key, 0)``, the loop on
+    ``fold_in(key, 1)``), best rewards -inf."""
+    carry = []
+    for g in groups:
+        keys = jax.vmap(lambda k, i: jax.random.fold_in(k, i), (0, None))
+        state = jax.vmap(lambda k: g.strategy.init(k))(keys(g.keys, 0))
+        n = g.keys.shape[0]
+        carry.append((state, keys(g.keys, 1), jnp.full((n,), -jnp.inf, jnp.float32),
+                      jnp.full((n, 3), jnp.nan, jnp.float32)))
+    return tuple(carry)
+
+
+def run_map(variants, algorithms, strategy_of, args):
+    """Run the map; returns the arrays for ``runs.npz`` and a timing record."""
+    groups = make_groups(variants, algorithms, strategy_of, args.runs, args.seed)
+    per_run, per_rollout = constants(variants, groups)
+    max_steps = max(v["num_steps"] for v in variants)
+    updates = args.evaluations // 2
+    length = max(updates // args.log_points, 1)
+    chunk = make_chunk(groups, per_run, per_rollout, max_steps, length, args.step_unroll)
+    carry = init_carry(groups)
+    t0 = time.perf_counter()
+    compiled = chunk.lower(carry).compile()
+    timing = {"compile_s": time.perf_counter() - t0, "updates": length * args.log_points,
+              "max_steps": max_steps, "rollouts_per_update": int(per_rollout.u_max.shape[0])}
+    centre_curve, mean_curve = [], []
+    t0 = time.perf_counter()
+    for i in range(args.log_points):
+        carry, centre, mean = compiled(carry)
+        centre_curve.append(np.asarray(centre)), mean_curve.append(np.asarray(mean))
+        check_projection(args, i, time.perf_counter() - t0)
+        if cli_progress(args) and (i + 1) % max(args.log_points // 10, 1) == 0:
+            print(f"[fig7_map] {i + 1}/{args.log_points} chunks, "
+                  f"{time.perf_counter() - t0:.1f} s", flush=True)
+    timing["run_s"] = time.perf_counter() - t0
+    final = final_arrays(groups, carry, per_run, max_steps, args.step_unroll)
+    final.update(centre_curve=np.stack(centre_curve, 1), mean_curve=np.stack(mean_curve, 1),
+                 curve_evaluations=2 * length * np.arange(1, args.log_points + 1))
+    return final, timing
+
+
+def check_projection(args, chunk: int, elapsed: float) -> None:
+    """Exit (status 3) after the first chunk if the run would exceed --max-run-seconds."""
+    limit = getattr(args, "max_run_seconds", None)
+    if chunk == 0 and limit and elapsed * args.log_points > limit:
+        print(f"[fig7_map] projected {elapsed * args.log_points:.0f} s > "
+              f"--max-run-seconds {limit:g}: stopping", flush=True)
+        raise SystemExit(3)
+
+
+def cli_progress(args) -> bool:
+    return not getattr(args, "no_progress", False)
+
+
+def final_arrays(groups, carry, per_run, max_steps: int, unroll: int) -> dict:
+    """Per run (all groups concatenated): group, variant, run, final centre, its return and
+    final angle, best sample and reward; the SyS-MPGPE mixtures under ``<slug>_*``."""
+    centres = jnp.concatenate([jax.vmap(g.strategy.center)(c[0]) for g, c in zip(groups, carry)])
+    ret, last = jax.jit(lambda v, w: pv.returns(v, w, max_steps, unroll=unroll))(per_run, centres)
+    out = {
+        "group": np.concatenate([[g.slug] * len(g.run_index) for g in groups]),
+        "variant_index": np.concatenate([g.variant_index for g in groups]),
+        "run_index": np.concatenate([g.run_index for g in groups]),
+        "centre": np.asarray(centres), "centre_return": np.asarray(ret),
+        "centre_final_qpos": np.asarray(last),
+        "best_return": np.concatenate([np.asarray(c[2]) for c in carry]),
+        "best_params": np.concatenate([np.asarray(c[3]) for c in carry]),
+    }
+    for g, c in zip(groups, carry):
+        if g.slug != "pgpe":
+            mix = c[0].mixture
+            out.update({f"{g.slug}_means": np.asarray(mix.means),
+                        f"{g.slug}_stds": np.asarray(mix.stds),
+                        f"{g.slug}_weights": np.asarray(mix.weights)})
+    return out

@@ -1,0 +1,122 @@
+"""The PyBrain pendulum (issue 14): constants, Coulomb friction against MuJoCo, swing count,
+and the traced-constant rollouts of the Fig. 7 map."""
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from jpgpe.tasks import pendulum as pend
+from jpgpe.tasks.pendulum import physics, simulators
+from jpgpe.tasks.pendulum import variants as pv
+from jpgpe.tasks.pendulum.task import pybrain_pendulum
+
+# controllers that stick, swing and spin under the PyBrain scaling
+WEIGHTS = np.array([[3.0, -7.0, 4.0], [0.5, 0.0, 20.0], [1.0, 0.0, 60.0], [2.0, 19.0, 18.0]])
+
+
+def test_pybrain_constants_and_mjcf():
+    p = physics.PYBRAIN_POLE
+    assert p.mass == pytest.approx(0.2 * 2.0 * 0.2)  # box of density 1
+    assert p.inertia == pytest.approx(0.1069333333, abs=1e-9)  # acrobot.xode about the pivot
+    assert p.gravity_torque == pytest.approx(0.7848)
+    task = pybrain_pendulum()
+    assert task.u_max == pytest.approx(physics.PYBRAIN_U_MAX)
+    assert (task.num_steps, task.coulomb, task.damping) == (1001, 0.05, 0.0)
+    assert (task.angle_scale, task.velocity_scale) == (1 / np.pi, 1 / 20)
+    import mujoco
+
+    m = task.mj_model()
+    assert m.dof_frictionloss[0] == 0.05 and m.body_mass[1] == pytest.approx(0.08)
+    assert not m.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_CONSTRAINT
+    d = mujoco.MjData(m)
+    mujoco.mj_forward(m, d)
+    full = np.zeros((1, 1))
+    mujoco.mj_fullM(m, d, full)
+    assert full[0, 0] == pytest.approx(p.inertia, rel=1e-12)
+    # the point pole's model keeps its constraints off
+    assert "constraint=\"disable\"" in pend.Pendulum().mjcf
+
+
+def test_coulomb_closed_form_sticks_and_slips():
+    inv, dt, f = 2.0, 0.01, 0.05
+    stick = simulators.coulomb_friction(jnp.array([0.0009, -0.001]), f, dt, inv)
+    assert np.all(np.asarray(stick) == 0.0)  # |stop torque| = |v| / (dt inv) <= 0.05
+    slip = simulators.coulomb_friction(jnp.array([0.5, -0.5]), f, dt, inv)
+    np.testing.assert_allclose(slip, [0.5 - dt * f * inv, -0.5 + dt * f * inv], rtol=1e-6)
+
+
+def _mujoco_c(task, weights):
+    """``(qpos, qvel)`` ``(P, T)`` of ``mj_step`` under the task's controller (float64)."""
+    import mujoco
+
+    m = task.mj_model()
+    d = mujoco.MjData(m)
+    out = np.zeros((2, len(weights), task.num_steps))
+    for i, w in enumerate(weights):
+        mujoco.mj_resetData(m, d)
+        for t in range(task.num_steps):
+            a = float(physics.wrap_angle(d.qpos[0])) * task.angle_scale
+            d.ctrl[0] = np.tanh(w[0] + w[1] * a + w[2] * d.qvel[0] * task.velocity_scale)
+            mujoco.mj_step(m, d)
+            out[:, i, t] = d.qpos[0], d.qvel[0]
+    return out
+
+
+def test_coulomb_twin_matches_mujoco_frictionloss():
+    """Float64, 400 steps: within 1e-5 rad of MuJoCo C (its friction constraint is soft,
+    impedance 0.9999: observed 5e-7 rad at 300 steps, 2e-5 at 1001; MJX matched C to 4e-12),
+    the same returns, and the twin sticks (omega = 0 exactly) where MuJoCo nearly does."""
+    with jax.enable_x64(True):
+        task = pybrain_pendulum(simulator="analytic", dtype=jnp.float64, num_steps=400)
+        twin = {k: np.asarray(v) for k, v in task.trajectories(WEIGHTS).items()}
+    qpos, qvel = _mujoco_c(task, WEIGHTS)
+    assert np.abs(twin["qpos"] - qpos).max() < 1e-5
+    zone = physics.distance_from_upright(qpos) < physics.REWARD_ZONE
+    np.testing.assert_array_equal(twin["reward"].sum(1), np.asarray(zone).sum(1))
+    stuck = twin["omega"] == 0.0
+    assert stuck.any() and (stuck == (np.abs(qvel) < 1e-4)).mean() > 0.99
+
+
+def test_bang_bang_needs_three_reversals_at_the_pybrain_motor():
+    kw = dict(inertia=physics.PYBRAIN_POLE.inertia, coulomb=physics.PYBRAIN_COULOMB,
+              gravity_torque=physics.PYBRAIN_POLE.gravity_torque)
+    assert physics.pumping_reversals(physics.PYBRAIN_U_MAX, **kw) == 3
+    assert physics.pumping_reversals(0.2255, **kw) == 4  # the band is [0.22579, 0.28028]
+    assert physics.pumping_reversals(0.2806, **kw) == 2
+    assert physics.pumping_reversals(0.25, **{**kw, "coulomb": 0.0}) == 2  # friction matters
+
+
+def test_traced_variants_match_the_task():
+    """One batch of mixed variants through :func:`variants.returns` = each task's twin."""
+    tasks = [pybrain_pendulum(simulator="analytic", num_steps=300),
+             pend.Pendulum(simulator="analytic", num_steps=500)]
+    vs = [pv.make_variant("pybrain", physics.PYBRAIN_U_MAX, coulomb=0.05, scaling="pybrain",
+                          num_steps=300),
+          pv.make_variant("point", physics.torque_limit(0.25), damping=0.01, num_steps=500)]
+    w = jnp.asarray(np.concatenate([WEIGHTS, WEIGHTS * [1, 0.2, 0.2]]), jnp.float32)
+    batch = pv.stack([vs[0]] * 4 + [vs[1]] * 4)
+    ret, last = jax.jit(lambda v, w: pv.returns(v, w, 500))(batch, w)
+    for i, task in enumerate(tasks):
+        tr = task.trajectories(w[4 * i:4 * i + 4])
+        np.testing.assert_array_equal(ret[4 * i:4 * i + 4], np.asarray(tr["reward"]).sum(1))
+        np.testing.assert_allclose(last[4 * i:4 * i + 4], np.asarray(tr["qpos"])[:, -1],
+                                   rtol=1e-6, atol=1e-5)
+
+
+def test_fig7_map_quick(tmp_path):
+    """The map script end to end at --quick size on the PyBrain variant: files, counts."""
+    import json
+
+    from experiments.studies import fig7_map
+
+    fig7_map.main(["--quick", "--variants", "pybrain", "--fig8-grid", "0", "--no-progress",
+                   "--out", str(tmp_path)])
+    for name in ("runs.npz", "cells.csv", "summary.json", "map.png", "fig7.png",
+                 "manifest.json"):
+        assert (tmp_path / name).is_file(), name
+    s = json.loads((tmp_path / "summary.json").read_text())
+    assert s["totals"]["variants_run"] == 1 and len(s["cells"]) == 5 and len(s["verdicts"]) == 4
+    assert s["cells"][0]["variant"] == fig7_map.PYBRAIN_VARIANT
+    d = np.load(tmp_path / "runs.npz")
+    assert d["centre"].shape == (5 * 2, 3) and d["centre_curve"].shape == (10, 4)
+    assert d["sys_mpgpe_k10_means"].shape == (2, 10, 3)
