@@ -17,7 +17,9 @@ Timed, in seconds: the import of jax, jpgpe and experiments.reproduce (``import_
 backend start (``backend_init_s``) and a first trivial jit compile (``first_compile_s``);
 then per figure the import of its module (``import_s``) and its reproduce call (``wall_s``;
 ``reproduce_wall_s`` is reproduce's own figure time, which leaves the import out); and
-the totals. Compilation inside a figure is part of its ``wall_s``. The 1-minute load
+the totals. Compilation inside a figure is part of its ``wall_s``; in-process figures also
+record ``compile`` (JAX's own tracing, lowering and XLA compile seconds and the number of
+XLA compiles during the figure, from :class:`benchmarks.common.CompileClock`). The 1-minute load
 average before and after each figure is recorded too: on a shared machine, other work
 slows every figure.
 
@@ -72,6 +74,10 @@ def _load() -> float | None:
         return None
 
 
+#: compile-time accounting of the in-process figures (set by :func:`startup`)
+CLOCK: common.CompileClock | None = None
+
+
 def startup() -> dict:
     """Seconds to import jax + jpgpe + experiments.reproduce, start the backend, compile once."""
     t0 = time.perf_counter()
@@ -80,6 +86,8 @@ def startup() -> dict:
 
     import jpgpe  # noqa: F401
     from experiments import reproduce  # noqa: F401
+    global CLOCK
+    CLOCK = common.CompileClock()
     t1 = time.perf_counter()
     jax.devices()
     t2 = time.perf_counter()
@@ -178,6 +186,7 @@ def run_figure(fig: str, args, root: Path, work: Path) -> dict:
             pass
         row["import_s"] = round(time.perf_counter() - t0, 3)
     row["loadavg_1m_before"] = _load()
+    before = CLOCK.snapshot() if CLOCK else None
     t0 = time.perf_counter()
     status = None
     if args.isolate:
@@ -192,6 +201,8 @@ def run_figure(fig: str, args, root: Path, work: Path) -> dict:
         except Exception as e:  # noqa: BLE001 - reproduce catches a figure's own errors
             rc, status = None, f"crashed: {type(e).__name__}: {e}"
     row["wall_s"] = round(time.perf_counter() - t0, 3)
+    if before is not None and not args.isolate:
+        row["compile"] = common.CompileClock.since(before, CLOCK.snapshot())
     row["loadavg_1m_after"] = _load()
     row["exit_status"] = rc
     table = json.loads(summary.read_text())["figures"] if summary.exists() else []

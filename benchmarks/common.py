@@ -197,6 +197,40 @@ def enable_compilation_cache() -> str:
     return folder
 
 
+class CompileClock:
+    """Seconds JAX spends tracing, lowering and compiling (XLA), summed since it was made.
+
+    Listens to JAX's monitoring events (``/jax/core/compile/*_duration``); ``snapshot()``
+    returns the running totals, so a caller subtracts two snapshots to get one phase's
+    share: ``trace_s``, ``lower_s``, ``backend_compile_s`` and the number of XLA compiles.
+    """
+
+    EVENTS = {"/jax/core/compile/jaxpr_trace_duration": "trace_s",
+              "/jax/core/compile/jaxpr_to_mlir_module_duration": "lower_s",
+              "/jax/core/compile/backend_compile_duration": "backend_compile_s"}
+
+    def __init__(self):
+        from jax import monitoring
+
+        self.totals = dict.fromkeys(self.EVENTS.values(), 0.0) | {"compiles": 0}
+        monitoring.register_event_duration_secs_listener(self._listen)
+
+    def _listen(self, event: str, seconds: float, **_) -> None:
+        name = self.EVENTS.get(event)
+        if name is not None:
+            self.totals[name] += seconds
+            self.totals["compiles"] += name == "backend_compile_s"
+
+    def snapshot(self) -> dict:
+        return dict(self.totals)
+
+    @staticmethod
+    def since(before: dict, after: dict) -> dict:
+        """``after - before`` per field, rounded (seconds to 1 ms)."""
+        return {k: round(after[k] - before[k], 3) if k != "compiles" else after[k] - before[k]
+                for k in after}
+
+
 def interleaved(calls: Mapping[str, Callable[[], object]], repeats: int,
                 warmup: int = 1) -> dict[str, dict]:
     """Time several zero-argument callables with interleaved repeats (A, B, A, B, ...).

@@ -9,6 +9,7 @@
 #                                               # (the TWIN_GPU_UNROLL table of jpgpe/tuning.py)
 #   STOP_AFTER=300 bash benchmarks/gpu_session.sh user_loop  # optimize vs bare loop vs evosax,
 #                                               # then the whole reproduction, timed
+#   bash benchmarks/gpu_session.sh rl          # env steps/s through optimize (needs .whl-rl/)
 #   FIGS=fig7,fig8 bash benchmarks/gpu_session.sh end_to_end   # full-size reproduction, timed;
 #                                               # again without FIGS (--resume) for the rest
 #
@@ -81,6 +82,13 @@ case "${1:-}" in
     T=${T_E2E:-400} bench end_to_end bench_end_to_end --out benchmarks/results/end_to_end-gpu.json \
       ${STOP_AFTER:+--stop-after $STOP_AFTER}
     ;;
+  rl)  # env steps/s through optimize (issue 13); Playground from the wheels in .whl-rl/
+    if [ -d .whl-rl ] && [ ! -e /tmp/site/.jpgpe-rl-wheels ]; then
+      python3 -m pip install -q --no-index --no-deps --no-compile --no-cache-dir --upgrade \
+        --target /tmp/site .whl-rl/*.whl && touch /tmp/site/.jpgpe-rl-wheels
+    fi
+    bench rl bench_rl ${RL_ARGS:-}
+    ;;
   scaling)  # optimize(shard=...) on 1, 2, 4, ... GPUs of the host (issue 16)
     T=${T:-540} bench scaling bench_scaling
     ;;
@@ -93,7 +101,7 @@ case "${1:-}" in
         ${STOP_AFTER:+--stop-after $STOP_AFTER}
     fi
     ;;
-  *) echo "usage: bash benchmarks/gpu_session.sh strategies|pendulum|twin_unroll|user_loop|scaling|end_to_end" >&2
+  *) echo "usage: bash benchmarks/gpu_session.sh strategies|pendulum|twin_unroll|user_loop|rl|scaling|end_to_end" >&2
      exit 2 ;;
 esac
 # one archive: the lent machine returns only a few files per call

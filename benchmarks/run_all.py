@@ -29,6 +29,7 @@ HERE = Path(__file__).resolve().parent
 BENCHMARKS = [
     ("user_loop", "bench_user_loop", True, []),
     ("rng", "bench_rng", True, []),
+    ("rl", "bench_rl", True, []),
     ("scaling", "bench_scaling", True, []),
     ("paper_protocol", "bench_paper_protocol", True, []),
     ("evosax", "bench_evosax", True, []),

@@ -127,6 +127,16 @@ def test_user_loop_times_optimize_next_to_the_bare_loop(tmp_path):
     _finite_ratio(data["ratios"]["E=40 PGPE: optimize / bare"])
 
 
+def test_rl_counts_every_simulated_step(tmp_path):
+    data = _bench(tmp_path, "bench_rl", "--quick", "--envs", "pendulum-analytic,NoSuchEnv",
+                  "--pairs", "2", "--updates", "3", "--episode-length", "7", "--repeats", "1")
+    (row,) = data["rows"]
+    assert row["population"] == 4 and row["episode_length"] == 7 and row["updates"] == 3
+    assert row["rollouts_steps_per_s"] * row["rollouts_s"] == pytest.approx(4 * 7)
+    assert row["optimize_steps_per_s"] * row["optimize_s"] == pytest.approx(4 * 7 * 3)
+    assert "NoSuchEnv" in data["skipped"]
+
+
 def test_scaling_runs_each_device_count_in_its_own_process(tmp_path):
     data = _bench(tmp_path, "bench_scaling", "--cpu", "--devices", "1,2", "--quick",
                   "--strategies", "PGPE", "--runs", "4", "--pairs", "4", "--dim", "6",
