@@ -109,14 +109,28 @@ def test_fig7_map_quick(tmp_path):
 
     from experiments.studies import fig7_map
 
-    fig7_map.main(["--quick", "--variants", "pybrain", "--fig8-grid", "0", "--no-progress",
-                   "--out", str(tmp_path)])
+    fig7_map.main(["--quick", "--variants", "pybrain", "--algorithms", "pgpe,sys_mpgpe_k2",
+                   "--fig8-grid", "0", "--no-progress", "--out", str(tmp_path)])
     for name in ("runs.npz", "cells.csv", "summary.json", "map.png", "fig7.png",
                  "manifest.json"):
         assert (tmp_path / name).is_file(), name
     s = json.loads((tmp_path / "summary.json").read_text())
-    assert s["totals"]["variants_run"] == 1 and len(s["cells"]) == 5 and len(s["verdicts"]) == 4
+    assert s["totals"]["variants_run"] == 1 and len(s["cells"]) == 2 and len(s["verdicts"]) == 1
     assert s["cells"][0]["variant"] == fig7_map.PYBRAIN_VARIANT
     d = np.load(tmp_path / "runs.npz")
-    assert d["centre"].shape == (5 * 2, 3) and d["centre_curve"].shape == (10, 4)
-    assert d["sys_mpgpe_k10_means"].shape == (2, 10, 3)
+    assert d["centre"].shape == (2 * 2, 3) and d["centre_curve"].shape == (4, 4)
+    assert d["sys_mpgpe_k2_means"].shape == (2, 2, 3)
+
+
+def test_fig7_map_keys_do_not_depend_on_the_selection():
+    """A run's key is its cell's and run's, whatever else is selected (pre-registration §3)."""
+    import jax
+
+    from experiments.studies import fig7_map, fig7_map_run
+
+    v = fig7_map.select("pybrain")
+    every = fig7_map_run.make_groups(v, fig7_map.ALGORITHMS, lambda *a: None, 3, 0)
+    one = fig7_map_run.make_groups(v, fig7_map.ALGORITHMS, lambda *a: None, 2, 0,
+                                   keep={"sys_mpgpe_k5"})
+    np.testing.assert_array_equal(jax.random.key_data(one[0].keys),
+                                  jax.random.key_data(every[3].keys[:2]))

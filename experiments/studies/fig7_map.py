@@ -64,6 +64,9 @@ def build_parser():
                         evaluations=100_000, log_points=100)
     p.add_argument("--variants", default="all",
                    help="'all', 'pybrain' (the PyBrain variant) or a comma list of indices")
+    p.add_argument("--algorithms", default="all",
+                   help="'all' or a comma list of pgpe, sys_mpgpe_k2, _k3, _k5, _k10 (the keys "
+                        "stay those of the full design)")
     p.add_argument("--step-unroll", type=cli.positive_int, default=1,
                    help="time steps per iteration of the episode scan (speed only)")
     p.add_argument("--max-run-seconds", type=cli.positive_float, default=None,

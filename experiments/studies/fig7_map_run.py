@@ -28,17 +28,21 @@ class Group(NamedTuple):
     keys: jax.Array  # (R,) typed keys: fold_in(fold_in(key(seed), cell), run)
 
 
-def make_groups(variants, algorithms, strategy_of, runs: int, seed: int) -> list[Group]:
-    """The groups, with the pre-registered keys (cell = variant index * 5 + algorithm)."""
+def make_groups(variants, algorithms, strategy_of, runs: int, seed: int,
+                keep=None) -> list[Group]:
+    """The groups of ``algorithms`` (those whose slug is in ``keep``, default all), with the
+    pre-registered keys (cell = variant index * len(algorithms) + algorithm index)."""
     base = jax.random.key(seed)
     vidx = np.repeat([v["index"] for v in variants], runs)
     ridx = np.tile(np.arange(runs), len(variants))
     groups = []
     for a, (name, k) in enumerate(algorithms):
+        slug = "pgpe" if name == "PGPE" else f"sys_mpgpe_k{k}"
+        if keep is not None and slug not in keep:
+            continue
         cells = jnp.asarray(vidx * len(algorithms) + a)
         keys = jax.vmap(lambda c, r: jax.random.fold_in(jax.random.fold_in(base, c), r))(
             cells, jnp.asarray(ridx))
-        slug = "pgpe" if name == "PGPE" else f"sys_mpgpe_k{k}"
         groups.append(Group(slug, strategy_of(name, k), vidx, ridx, keys))
     return groups
 
@@ -106,7 +110,8 @@ def init_carry(groups):
 
 def run_map(variants, algorithms, strategy_of, args):
     """Run the map; returns the arrays for ``runs.npz`` and a timing record."""
-    groups = make_groups(variants, algorithms, strategy_of, args.runs, args.seed)
+    keep = None if args.algorithms == "all" else set(args.algorithms.split(","))
+    groups = make_groups(variants, algorithms, strategy_of, args.runs, args.seed, keep)
     per_run, per_rollout = constants(variants, groups)
     max_steps = max(v["num_steps"] for v in variants)
     updates = args.evaluations // 2
