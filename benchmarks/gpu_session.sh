@@ -78,7 +78,8 @@ case "${1:-}" in
     ;;
   user_loop)  # the loop users call (issue 12), then the whole reproduction (STOP_AFTER s)
     bench user_loop bench_user_loop --no-progress-too
-    bench rng bench_rng
+    T=${T_RNG:-60} bench rng bench_rng
+    T=${T_COMPILE:-90} bench compile bench_compile
     T=${T_E2E:-400} bench end_to_end bench_end_to_end --out benchmarks/results/end_to_end-gpu.json \
       ${STOP_AFTER:+--stop-after $STOP_AFTER}
     ;;
