@@ -44,6 +44,9 @@ class MixtureHyperparams(NamedTuple):
       max_reward: the known maximum reward m of Sec. II-G, or NaN to use the best seen.
       min_factor: floor of the normalised σ/π reward factor (the original author's code
         clips it at −1); −inf disables the floor.
+      max_reward_decay: γ_m in [0, 1] of the running maximum used as m when ``max_reward``
+        is NaN: m ← max(best reward of the batch, b + γ_m (m − b)); 1 (the default) keeps
+        the best reward seen so far.
     """
 
     lr_mu: Any
@@ -52,6 +55,7 @@ class MixtureHyperparams(NamedTuple):
     baseline_decay: Any
     max_reward: Any
     min_factor: Any
+    max_reward_decay: Any = 1.0
 
 
 class MixtureState(NamedTuple):
@@ -61,7 +65,8 @@ class MixtureState(NamedTuple):
       mixture: the search distribution, ``(K, n)`` leaves.
       opt_state: the optax transformation's state over ``{"means", "stds", "weights"}``.
       baseline: moving-average reward baseline b (scalar).
-      best_reward: best reward seen so far (scalar; −inf before the first update).
+      best_reward: the running maximum behind m (scalar; −inf before the first update):
+        the best reward seen so far unless ``max_reward_decay`` < 1.
       num_updates: updates done (int scalar).
       hyperparams: the :class:`MixtureHyperparams` in force.
     """
@@ -109,7 +114,12 @@ class MixturePGPE(Strategy):
       lr_mu, lr_sigma, lr_pi: α_μ, α_σ, α_π.
       normalize: reward normalisation of Sec. II-G (Eq. 16, 17).
       max_reward: known maximum reward m (None: best reward seen so far).
+      max_reward_decay: with ``max_reward=None``, m is a running maximum that decays
+        towards the baseline by this factor per update (1: the best reward seen so far).
       baseline_decay: moving-average decay of the baseline.
+      baseline_update: ``"after"`` (the factors use the baseline of earlier batches, then
+        it takes in this batch, as the author's code does) or ``"before"`` (it takes in this
+        batch first, and the factors use the updated baseline).
       min_factor: floor of the normalised σ/π factor (None: −1 when normalising, else −inf).
       sigma_positive_only: update σ only from samples whose factor is > 0, as the original
         author's code does (this keeps σ > 0 whenever α_σ < 1 with normalisation).
@@ -138,6 +148,8 @@ class MixturePGPE(Strategy):
         normalize: bool = True,
         max_reward: float | None = None,
         baseline_decay: float = 0.9,
+        baseline_update: str = "after",
+        max_reward_decay: float = 1.0,
         min_factor: float | None = None,
         sigma_positive_only: bool = True,
         optimizer: optax.GradientTransformation | None = None,
@@ -153,6 +165,8 @@ class MixturePGPE(Strategy):
         self.num_pairs, self.num_samples = _draw_counts(sampling, num_pairs, num_samples)
         self.population_size = 2 * self.num_pairs if sampling == "symmetric" else self.num_samples
         self.normalize = bool(normalize)
+        self.baseline_update = validation.one_of("baseline_update", baseline_update,
+                                                 {"after", "before"})
         self.sigma_positive_only = bool(sigma_positive_only)
         self.optimizer = _optimizer(optimizer)
         self.fused = kernels.use_fused(is_plain_step(self.optimizer), sampling == "symmetric",
@@ -167,6 +181,7 @@ class MixturePGPE(Strategy):
         hp = MixtureHyperparams(
             lr_mu=lr_mu, lr_sigma=lr_sigma, lr_pi=lr_pi, baseline_decay=baseline_decay,
             max_reward=float("nan") if max_reward is None else max_reward, min_factor=min_factor,
+            max_reward_decay=max_reward_decay,
         )
         self.check_hyperparams(hp)
         self._default_hyperparams = hp
@@ -179,6 +194,7 @@ class MixturePGPE(Strategy):
         if np.any(np.isinf(validation.as_numbers("max_reward", hp.max_reward))):
             raise ValueError(f"max_reward must be finite (or None/NaN for 'best seen'), got {hp.max_reward!r}")
         validation.as_numbers("min_factor", hp.min_factor)
+        validation.in_unit_interval("max_reward_decay", hp.max_reward_decay, closed_right=True)
 
     def _describe(self):
         draws = {"num_pairs": self.num_pairs} if self.sampling == "symmetric" else {
@@ -190,6 +206,7 @@ class MixturePGPE(Strategy):
             "responsibilities": self.responsibilities,
             **draws,
             "normalize": self.normalize,
+            **({} if self.baseline_update == "after" else {"baseline_update": "before"}),
         }
 
     def sample_axes(self) -> dict[str, int]:
@@ -257,7 +274,7 @@ class MixturePGPE(Strategy):
     def _guarded_tell(self, state: MixtureState, ask_state, rewards: Array, ok) -> MixtureState:
         """One update (Eq. 12-17); where ``ok`` is false (no finite reward) the state stays."""
         hp = state.hyperparams
-        best, m, baseline = self._reward_statistics(state, rewards)
+        best, m, baseline = self._reward_statistics(state, rewards, self.baseline_update)
         lr = {"means": hp.lr_mu, "stds": hp.lr_sigma, "weights": hp.lr_pi}
         floors = (self.min_std, self.min_weight)
         if self.sampling == "symmetric":
@@ -273,7 +290,8 @@ class MixturePGPE(Strategy):
                 grads = self._baseline_gradient(state.mixture, ask_state, rewards, baseline, m, hp)
             mixture, opt_state = kernels.dense_update(
                 self.optimizer, state.opt_state, state.mixture, grads, lr, *floors, ok)
-        fresh = self._next_state(state, mixture, opt_state, rewards, baseline, best)
+        fresh = self._next_state(state, mixture, opt_state, rewards, baseline, best,
+                                 self.baseline_update)
         scalars = ("baseline", "best_reward", "num_updates")
         return fresh._replace(**kernels.tree_select(
             ok, {f: getattr(fresh, f) for f in scalars}, {f: getattr(state, f) for f in scalars}))
@@ -289,22 +307,29 @@ class MixturePGPE(Strategy):
         return kernels.fused_update(mixture, entries, grads, mask, lr, *floors, ok)
 
     @staticmethod
-    def _reward_statistics(state: MixtureState, rewards: Array):
-        """``(best reward seen, m of Sec. II-G, baseline b for this update)``."""
-        best = jnp.maximum(state.best_reward, rewards.max())
-        m = norm.reference_maximum(state.hyperparams.max_reward, best)
+    def _reward_statistics(state: MixtureState, rewards: Array, baseline_update: str = "after"):
+        """``(running maximum, m of Sec. II-G, baseline b for this update)``."""
+        hp = state.hyperparams
         # The first update has no history: start the baseline at this batch's mean, so
         # its σ/π factors are zero while its μ step (which needs no baseline) is taken.
         baseline = jnp.where(state.num_updates == 0, rewards.mean(), state.baseline)
+        if baseline_update == "before":  # this batch enters b before the factors use it
+            baseline = norm.moving_average(baseline, rewards.mean(), hp.baseline_decay)
+        best = norm.running_maximum(state.best_reward, rewards.max(), baseline,
+                                    hp.max_reward_decay)
+        m = norm.reference_maximum(hp.max_reward, best)
         return best, m, baseline
 
     @staticmethod
-    def _next_state(state: MixtureState, mixture, opt_state, rewards, baseline, best) -> MixtureState:
+    def _next_state(state: MixtureState, mixture, opt_state, rewards, baseline, best,
+                    baseline_update: str = "after") -> MixtureState:
         hp = state.hyperparams
+        if baseline_update == "after":
+            baseline = norm.moving_average(baseline, rewards.mean(), hp.baseline_decay)
         return MixtureState(
             mixture=mixture,
             opt_state=opt_state,
-            baseline=norm.moving_average(baseline, rewards.mean(), hp.baseline_decay),
+            baseline=baseline,
             best_reward=best,
             num_updates=state.num_updates + 1,
             hyperparams=hp,

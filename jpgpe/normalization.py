@@ -32,6 +32,18 @@ def reference_maximum(max_reward: Array, best_seen: Array) -> Array:
     return jnp.where(jnp.isnan(max_reward), best_seen, max_reward)
 
 
+def running_maximum(previous: Array, batch_max: Array, baseline: Array, decay: Array) -> Array:
+    """The running maximum behind m: ``max(batch_max, b + decay·(previous − b))``.
+
+    With ``decay = 1`` it is the best reward seen so far; below 1 the gap above the baseline
+    b shrinks by ``decay`` every update unless a new reward refreshes it. It is never below
+    this batch's best reward, so m >= every reward used in the update.
+    """
+    shrunk = baseline + decay * (previous - baseline)
+    decayed = jnp.where((decay == 1) | ~jnp.isfinite(previous), previous, shrunk)
+    return jnp.maximum(decayed, batch_max)
+
+
 def safe_ratio(numerator: Array, denominator: Array) -> Array:
     """numerator / denominator, or 0 where the denominator is not positive."""
     ok = denominator > 0

@@ -27,7 +27,9 @@ class SysMPGPE(MixturePGPE):
       num_pairs: symmetric pairs per update (1 = the paper); population ``(2·num_pairs, n)``.
       lr_mu, lr_sigma, lr_pi: α_μ, α_σ, α_π.
       **kwargs: other options of :class:`~jpgpe.mixture_pgpe.MixturePGPE`: ``normalize``,
-        ``max_reward`` (known maximum m; default: best seen), ``baseline_decay`` (0.9),
+        ``max_reward`` (known maximum m; default: best seen), ``max_reward_decay`` (1: m is
+        the best seen; below 1 a decaying running maximum), ``baseline_decay`` (0.9),
+        ``baseline_update`` (``"after"``: the factors use the old baseline; ``"before"``),
         ``optimizer`` (optax; default the paper's plain step), ``init_std``, ``min_std``,
         ``min_weight``, ``sigma_positive_only``, ``min_factor``, ``dtype``.
 

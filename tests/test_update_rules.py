@@ -35,7 +35,8 @@ def x64():
 
 def reference_update(w, mu, sd, draws, comps, r, *, symmetric, exact, baseline, best_prev,
                      first, lr, normalize=True, positive_only=True, min_factor=-1.0,
-                     max_reward=None, decay=0.9, min_std=1e-8, min_weight=1e-6):
+                     max_reward=None, decay=0.9, min_std=1e-8, min_weight=1e-6,
+                     baseline_update="after", max_decay=1.0):
     """One update by the rules of docs/ALGORITHMS.md, in plain NumPy loops.
 
     ``draws`` are the perturbations ε (symmetric, ``(P, n)``) or the samples θ (baseline,
@@ -44,9 +45,13 @@ def reference_update(w, mu, sd, draws, comps, r, *, symmetric, exact, baseline, 
     w, mu, sd = (np.array(a, np.float64) for a in (w, mu, sd))
     r = np.asarray(r, np.float64)
     K, n = mu.shape
-    best = max(best_prev, r.max())
-    m = best if max_reward is None else max_reward
     b = r.mean() if first else baseline
+    if baseline_update == "before":  # the batch enters b before the factors use it
+        b = decay * b + (1 - decay) * r.mean()
+    kept = best_prev if max_decay == 1 or not np.isfinite(best_prev) else (
+        b + max_decay * (best_prev - b))  # the running maximum decays towards b
+    best = max(kept, r.max())
+    m = best if max_reward is None else max_reward
 
     def ratio(num, den):
         return num / den if den > 0 else 0.0
@@ -95,7 +100,8 @@ def reference_update(w, mu, sd, draws, comps, r, *, symmetric, exact, baseline, 
     sd2 = np.maximum(sd2, min_std)
     w2 = np.maximum(w2, min_weight)
     w2 = w2 / w2.sum(0)
-    return w2, mu2, sd2, decay * b + (1 - decay) * r.mean(), best
+    b_next = b if baseline_update == "before" else decay * b + (1 - decay) * r.mean()
+    return w2, mu2, sd2, b_next, best
 
 
 # ------------------------------------------------------------------ helpers
@@ -302,6 +308,47 @@ def test_update_equals_the_reference(case, switches):
                 np.testing.assert_allclose(np.asarray(a), b, rtol=1e-11, atol=1e-13,
                                            err_msg=f"{case} {name} {label}")
             assert int(new.num_updates) == 8
+
+
+@pytest.mark.parametrize("case", ["SysMPGPE fused"])
+def test_baseline_before_and_decaying_maximum_equal_the_reference(case):
+    """``baseline_update="before"`` and ``max_reward_decay`` < 1 (issue 15's readings): a
+    best-so-far of 3 far above the rewards decays to b + 0.5 (3 − b), which changes m."""
+    kwargs, symmetric, exact = CASES[case]
+    n = 4
+    with x64():
+        s = jpgpe.MixturePGPE(n, (-2.0, 2.0), lr_mu=0.3, lr_sigma=0.25, lr_pi=0.2,
+                              sigma_positive_only=False, baseline_update="before",
+                              max_reward_decay=0.5, dtype=jnp.float64, **kwargs)
+        K = s.num_components
+        rng = np.random.default_rng(zlib.crc32(case.encode()))
+        w = rng.uniform(0.1, 1.0, (K, n))
+        mix = (w / w.sum(0), rng.normal(0.0, 1.0, (K, n)), rng.uniform(0.3, 1.5, (K, n)))
+        state = state_with(s, mix, baseline=-1.0, best=3.0, num_updates=7)
+        pop, ask = jax.jit(s.ask)(jax.random.key(3), state)
+        r = rng.uniform(-3.0, 0.2, s.population_size)
+        new = jax.jit(s.tell)(state, ask, jnp.asarray(r))
+        draws = ask.perturbations if symmetric else ask.samples
+        want = reference_update(
+            *mix, np.asarray(draws), np.asarray(ask.components), r, symmetric=symmetric,
+            exact=exact, baseline=-1.0, best_prev=3.0, first=False,
+            lr=dict(mu=0.3, sigma=0.25, pi=0.2), positive_only=False, min_factor=-1.0,
+            baseline_update="before", max_decay=0.5)
+        got = (new.mixture.weights, new.mixture.means, new.mixture.stds, new.baseline,
+               new.best_reward)
+        for label, a, b in zip(("weights", "means", "stds", "baseline", "best"), got, want):
+            np.testing.assert_allclose(np.asarray(a), b, rtol=1e-11, atol=1e-13,
+                                       err_msg=f"{case} {label}")
+
+
+def test_running_maximum_by_hand():
+    with x64():
+        # decay 1: the best seen; 0.5: the gap above b = 1 halves (3 -> 2) unless beaten
+        assert float(norm.running_maximum(3.0, 0.5, 1.0, 1.0)) == 3.0
+        assert float(norm.running_maximum(3.0, 0.5, 1.0, 0.5)) == 2.0
+        assert float(norm.running_maximum(3.0, 2.5, 1.0, 0.5)) == 2.5
+        assert float(norm.running_maximum(3.0, 0.5, 1.0, 0.0)) == 1.0
+        assert float(norm.running_maximum(-np.inf, 0.5, 1.0, 0.0)) == 0.5  # no NaN from 0·inf
 
 
 # ------------------------------------------------------------------ the pieces of one update
