@@ -52,6 +52,9 @@ def cell_rows(d, variants) -> list[dict]:
                 "best_balancing": int((d["best_return"][m] >= v["num_steps"] / 4).sum()),
                 "centre_spinning": int((lab == "spinning").sum()),
                 "centre_other": int((lab == "other").sum()),
+                # not pre-registered: the final centre's episode ends inside the zone
+                "centre_ends_upright": int((np.abs(np.pi - np.mod(d["centre_final_qpos"][m],
+                                                                  2 * np.pi)) < 0.14).sum()),
                 "centre_return_mean": round(float(d["centre_return"][m].mean()), 1),
                 "best_return_mean": round(float(d["best_return"][m].mean()), 1),
                 "final_mean_sample_return": round(float(d["mean_curve"][m, -1].mean()), 1),
