@@ -18,7 +18,7 @@ from . import rl
 from .checkpoint import CheckpointError
 from .distributions import Mixture
 from .es import ES, ESHyperparams, ESState
-from .loop import OptimizeResult, optimize
+from .loop import OptimizeResult, optimize, optimize_together
 from .mixture_pgpe import MixtureHyperparams, MixturePGPE, MixtureState
 from .mpgpe import MPGPE
 from .optimizers import clipup
@@ -32,7 +32,8 @@ STRATEGIES = dict(presets.ALGORITHMS)
 
 __all__ = [
     "PGPE", "MPGPE", "SysMPGPE", "ES", "MixturePGPE", "Mixture", "MixtureHyperparams",
-    "MixtureState", "ESHyperparams", "ESState", "OptimizeResult", "optimize", "clipup",
+    "MixtureState", "ESHyperparams", "ESState", "OptimizeResult", "optimize",
+    "optimize_together", "clipup",
     "CheckpointError", "distributions", "kernels", "loop", "normalization", "optimizers",
     "presets", "rl", "tasks", "tuning", "STRATEGIES",
 ]

@@ -114,7 +114,7 @@ def optimize(strategy, fitness_fn: Callable[[Array], Array], key, *, num_evaluat
         fitness.check(progs.fitness, strategy.population_size, strategy.num_params, dtype)
         progs.checked.append(True)
 
-    carry = _first_carry(progs, strategy, key, num_runs, hp, dtype, warm_start, sign)
+    carry = first_carry(progs, strategy, key, num_runs, hp, dtype, warm_start, sign)
     curves = results.empty_curves(num_runs, len(schedule), dtype)
     saver = _Checkpointer(checkpoint_path, checkpoint_every, len(schedule), _fingerprint(
         strategy, progs, key, hp, warm_start, num_runs=num_runs, maximize=bool(maximize),
@@ -139,7 +139,7 @@ def optimize(strategy, fitness_fn: Callable[[Array], Array], key, *, num_evaluat
                                progs.center(carry.state))
 
 
-def _first_carry(progs, strategy, key, num_runs, hp, dtype, warm_start, sign):
+def first_carry(progs, strategy, key, num_runs, hp, dtype, warm_start, sign):
     """The carry before this call's first update: fresh runs, or a warm start's end."""
     if warm_start is not None:
         return warm.carry_from(warm_start, sign, dtype)

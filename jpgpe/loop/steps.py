@@ -102,7 +102,7 @@ def init_carry(states, keys: Array, num_params: int, dtype, fitness_states=()) -
     )
 
 
-def _track(carry: Carry, state, fitness_state, key, population, rewards):
+def track(carry: Carry, state, fitness_state, key, population, rewards):
     """The next carry, and the mean of this update's finite rewards."""
     finite = jnp.isfinite(rewards)
     ranked = jnp.where(finite, rewards, -jnp.inf)
@@ -135,7 +135,7 @@ def make_chunk(strategy: Strategy, fitness_fn, sign: float, layout=None,
         key, key_ask = jax.random.split(carry.key)
         state, fitness_state, population, rewards = step(carry.state, carry.fitness_state,
                                                          key_ask)
-        return _track(carry, state, fitness_state, key, population, rewards)
+        return track(carry, state, fitness_state, key, population, rewards)
 
     def chunk(carry: Carry, length: int):
         carry, means = jax.lax.scan(update, carry, None, length=length, unroll=unroll)
