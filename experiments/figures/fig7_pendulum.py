@@ -1,6 +1,7 @@
 """Fig. 7: SyS-MPGPE vs PGPE on the under-powered pendulum swing-up (paper Sec. III-B).
 
-Two protocols, 10 runs per algorithm each:
+Two protocols, 10 runs per algorithm each; the two algorithms of a protocol run side by
+side in one ``jpgpe.optimize_together`` call (each gets the result ``optimize`` gives it):
 
 * ``paper``: one symmetric pair per update, alpha_mu = 0.05, alpha_sigma = alpha_pi = 0.025
   (the paper's meta-parameters), ``--evaluations`` per run.
@@ -106,14 +107,14 @@ def run_protocol(args, proto, pairs, evaluations, task, meta, key, lr_scale=1.0)
 
     threshold = presets.BALANCE_FRACTION * task.num_steps
     lr = {k: v * lr_scale for k, v in presets.FIG7_RATES.items()}
+    strategies = [FIGURE.strategy(name, num_pairs=pairs, **lr) for name in ALGORITHMS]
+    stems = [f"{proto}_{presets.slug(name)}" for name in ALGORITHMS]
+    done = runs.run_together_and_save(
+        args, stems, strategies, task.rollout, meta=meta, threshold=threshold,
+        keys=[jax.random.fold_in(key, i) for i in range(len(ALGORITHMS))],
+        evaluations=evaluations, extras=[{"protocol": proto, "num_pairs": pairs, **lr}] * 2)
     out, results = {}, {}
-    for i, name in enumerate(ALGORITHMS):
-        strategy = FIGURE.strategy(name, num_pairs=pairs, **lr)
-        stem = f"{proto}_{presets.slug(name)}"
-        res, summary = runs.run_and_save(
-            args, stem, strategy, task.rollout, key=jax.random.fold_in(key, i), meta=meta,
-            threshold=threshold, evaluations=evaluations,
-            extra={"protocol": proto, "num_pairs": pairs, **lr})
+    for name, stem, strategy, (res, summary) in zip(ALGORITHMS, stems, strategies, done):
         summary.update(centre_fields(task, strategy, res, summary, threshold))
         records.write_json(args.out / f"{stem}.json", {**summary, "meta": meta})
         out[name], results[name] = summary, res

@@ -20,7 +20,7 @@ import json
 import sys
 import time
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any, Mapping, Sequence
 
 import numpy as np
 
@@ -207,10 +207,47 @@ def run_and_save(args: argparse.Namespace, name: str, strategy: Any, fitness_fn:
                          shard=cli.shard_layout(args), unroll=getattr(args, "unroll", 1))
     jax.block_until_ready(res.best_reward)
     wall = time.perf_counter() - t0
+    return res, _save(args, name, strategy, res, wall, runs, meta, threshold, maximize, extra)
+
+
+def _save(args, name, strategy, res, wall, runs, meta, threshold, maximize, extra) -> dict:
+    """:func:`save_run` with the strategy, its population size and the wall-clock."""
     total = float(np.asarray(res.evaluations)[-1]) * runs
     info = {"strategy": repr(strategy), "population_size": int(strategy.population_size),
             "wall_s": round(wall, 3), "evaluations_per_s": total / max(wall, 1e-9)}
     info.update(extra or {})
-    summary = save_run(args.out, name, res, meta, threshold=threshold, maximize=maximize,
-                       extra=info)
-    return res, summary
+    return save_run(args.out, name, res, meta, threshold=threshold, maximize=maximize,
+                    extra=info)
+
+
+def run_together_and_save(args: argparse.Namespace, names: Sequence[str], strategies: Sequence,
+                          fitness_fn: Any, *, keys: Sequence, meta: Mapping[str, Any],
+                          threshold: float | None = None, evaluations: int | None = None,
+                          extras: Sequence[Mapping[str, Any]] | None = None) -> list[tuple]:
+    """:func:`run_and_save` for several strategies of one population size, run in one
+    ``jpgpe.optimize_together`` call (each result is the one ``optimize`` gives; with
+    ``--shard`` they run one after another instead). Every summary's ``wall_s`` is the
+    joint call's (``ran_together`` names the run sets that shared it). Returns
+    ``[(result, summary)]`` in the order of ``names``."""
+    import jax
+    import jpgpe
+
+    extras = list(extras or [{}] * len(names))
+    if cli.shard_layout(args) is not None or len(names) == 1:
+        return [run_and_save(args, n, s, fitness_fn, key=k, meta=meta, threshold=threshold,
+                             evaluations=evaluations, extra=e)
+                for n, s, k, e in zip(names, strategies, keys, extras)]
+    evaluations = args.evaluations if evaluations is None else evaluations
+    progress = cli.progress_enabled(args)
+    if progress:
+        print(f"[{args.experiment}] {' + '.join(names)} together: {args.runs} runs each x "
+              f"{evaluations:g} evaluations", flush=True)
+    t0 = time.perf_counter()
+    results = jpgpe.optimize_together(
+        strategies, fitness_fn, list(keys), num_evaluations=evaluations, num_runs=args.runs,
+        num_log_points=args.log_points, progress=progress, unroll=getattr(args, "unroll", 1))
+    jax.block_until_ready([r.best_reward for r in results])
+    wall = time.perf_counter() - t0
+    return [(res, _save(args, n, s, res, wall, args.runs, meta, threshold, True,
+                        {**e, "ran_together": list(names)}))
+            for n, s, res, e in zip(names, strategies, results, extras)]
