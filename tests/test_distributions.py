@@ -133,3 +133,35 @@ def test_center_takes_heaviest_component():
     best = np.argmax(np.asarray(mix.weights), axis=0)
     expected = np.asarray(mix.means)[best, np.arange(5)]
     np.testing.assert_array_equal(np.asarray(dist.center(mix)), expected)
+
+
+def test_sample_is_the_plus_side_of_sample_symmetric():
+    """``sample`` draws θ⁺ = μ + ε of ``sample_symmetric`` with the same key (K = 1 and K > 1),
+    so a baseline run and a symmetric run of one seed share their noise."""
+    for k in (1, 3):
+        mix = random_mixture(k, 4, k, jnp.float32)
+        theta, comps = dist.sample(jax.random.key(5), mix, 6)
+        centers, eps, comps_sym = dist.sample_symmetric(jax.random.key(5), mix, 6)
+        np.testing.assert_array_equal(np.asarray(theta), np.asarray(centers + eps))
+        np.testing.assert_array_equal(np.asarray(comps), np.asarray(comps_sym))
+
+
+def test_sample_symmetric_draws_choice_and_noise_from_one_uniform_call():
+    """K > 1: v = U(−1, 1) of shape (2, P, n) from the key; the component is the first k
+    whose cumulative weight exceeds (v₀ + 1)/2 (NumPy's searchsorted), ε = σ_k √2 erf⁻¹(v₁)
+    (SciPy's erfinv). Pins the random stream behind every committed seed."""
+    from scipy.special import erfinv
+    mix = random_mixture(2, 5, 3, jnp.float32)
+    centers, eps, comps = dist.sample_symmetric(jax.random.key(7), mix, 4)
+    v = np.asarray(jax.random.uniform(jax.random.key(7), (2, 4, 5), jnp.float32,
+                                      minval=np.nextafter(np.float32(-1), np.float32(0)),
+                                      maxval=1.0), np.float64)
+    w = np.asarray(mix.weights, np.float64)
+    cdf = np.cumsum(w, 0)
+    want = np.array([[np.searchsorted(cdf[:, i], 0.5 * (v[0, p, i] + 1.0) * cdf[-1, i], "right")
+                      for i in range(5)] for p in range(4)]).clip(max=2)
+    np.testing.assert_array_equal(np.asarray(comps), want)
+    pick = lambda leaf: np.take_along_axis(np.asarray(leaf), want, 0)  # noqa: E731
+    np.testing.assert_array_equal(np.asarray(centers), pick(mix.means))
+    np.testing.assert_allclose(np.asarray(eps), pick(mix.stds) * np.sqrt(2.0) * erfinv(v[1]),
+                               rtol=2e-5, atol=1e-6)

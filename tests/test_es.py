@@ -138,3 +138,23 @@ def test_the_state_keeps_its_dtype():
             new = s.tell(state, ask, jnp.arange(5.0, dtype=dtype))
             for leaf in (offspring, ask.steps, new.parents, new.steps, new.parent_rewards):
                 assert leaf.dtype == dtype
+
+
+def test_ask_follows_the_documented_mutation_formula():
+    """σ' = clip(σ̄ exp(τ' N(0,1) + τ N_j(0,1))), x' = x̄ + σ' N_j(0,1), with the keys of
+    ``split(key, 4)`` (recombination, τ', τ, x); the moment tests cannot see a sign flip of
+    a symmetric draw, this exact formula does."""
+    s = jpgpe.ES(3, (-1.0, 1.0), num_parents=2, num_offspring=5, recombination="intermediate",
+                 tau_global=0.3, tau_local=0.2)
+    state = s.init(jax.random.key(0))
+    state = state._replace(steps=jnp.array([[0.5, 1.0, 2.0], [2.0, 1.0, 0.5]]))
+    offspring, ask = s.ask(jax.random.key(1), state)
+    _, kg, kl, kx = jax.random.split(jax.random.key(1), 4)
+    base_x = np.asarray(state.parents).mean(0)
+    base_s = np.exp(np.log(np.asarray(state.steps)).mean(0))
+    steps = base_s * np.exp(0.3 * np.asarray(jax.random.normal(kg, (5, 1)))
+                            + 0.2 * np.asarray(jax.random.normal(kl, (5, 3))))
+    np.testing.assert_allclose(np.asarray(ask.steps), steps, rtol=1e-5)
+    np.testing.assert_allclose(np.asarray(offspring),
+                               base_x + steps * np.asarray(jax.random.normal(kx, (5, 3))),
+                               rtol=1e-5, atol=1e-6)

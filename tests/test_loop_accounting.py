@@ -371,3 +371,29 @@ def test_layouts_check_the_sizes_for_any_device_count():
     # the real device count goes into the check: with one device everything divides
     for shard in ("runs", "pairs"):
         assert isinstance(layouts.make_layout(shard, s, 3), layouts.Layout)
+
+
+def test_pairs_layout_splits_only_the_ask_state_leaves_with_an_axis():
+    """``shard="pairs"`` constrains the population and each ask-state leaf whose axis is
+    named; a leaf whose axis is None (not indexed by sample) stays whole; a wrong-length
+    axes tree is refused. (On several devices: tests/test_sharding.py.)"""
+    class WithShared(jpgpe.PGPE):
+        def ask_state_axes(self, ask_state):
+            return {"noise": "pairs", "shared": None}
+
+    constrained = []
+    place = layouts._split_ask(WithShared(2), lambda x: constrained.append(x.shape) or -x)
+    pop, ask = place(jnp.ones((4, 2)), {"noise": jnp.ones((2, 2)), "shared": jnp.ones(3)})
+    assert constrained == [(2, 2), (4, 2)]
+    np.testing.assert_array_equal(pop, -np.ones((4, 2)))
+    np.testing.assert_array_equal(ask["shared"], np.ones(3))
+    np.testing.assert_array_equal(ask["noise"], -np.ones((2, 2)))
+
+    class Short(jpgpe.PGPE):
+        def ask_state_axes(self, ask_state):
+            return {"noise": "pairs"}
+
+    with pytest.raises(ValueError, match=r"^Short.ask_state_axes must give one axis name "
+                                         r"\(or None\) per ask-state leaf$"):
+        layouts._split_ask(Short(2), lambda x: x)(jnp.ones((4, 2)), {"a": jnp.ones(2),
+                                                                     "b": jnp.ones(2)})

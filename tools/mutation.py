@@ -4,7 +4,8 @@
     python -m tools.mutation                      # the sampled run documented in docs/TESTING.md
     python -m tools.mutation --rate 1             # every mutant (hours on two cores)
     python -m tools.mutation --files jpgpe/es.py  # one module
-    python -m tools.mutation --survivors          # only the last run's survivors (new tests)
+    python -m tools.mutation --survivors          # only the last run's survivors (new tests;
+                                                  # the other verdicts are kept)
     python -m tools.mutation --report-only        # the table of the last run, no new run
 
 What is mutated, which tests run and how, is ``[tool.mutmut]`` in pyproject.toml: the
@@ -127,6 +128,24 @@ def report(selection: dict[str, list[str]], env: dict) -> dict:
     return doc
 
 
+def keep_verdicts(before: dict[str, dict], rerun: set[str]) -> None:
+    """Put back the verdicts that ``mutmut run`` forgot for mutants it did not test.
+
+    mutmut resets the results of every function that an edited test file reaches, so a
+    ``--survivors`` run after adding tests would leave the earlier kills "not run". Tests
+    are only added between the two runs, so a kill stays a kill.
+    """
+    for meta in sorted(MUTANTS.rglob("*.py.meta")):
+        f = meta.relative_to(MUTANTS).as_posix()[: -len(".meta")]
+        data = json.loads(meta.read_text())
+        codes, old = data["exit_code_by_key"], before.get(f, {})
+        lost = [n for n, c in codes.items() if c is None and old.get(n) is not None
+                and n not in rerun]
+        if lost:
+            codes.update({n: old[n] for n in lost})
+            meta.write_text(json.dumps(data, indent=4))
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--rate", type=float, default=0.1, help="fraction of each file's mutants")
@@ -149,8 +168,11 @@ def main(argv=None) -> int:
             codes = {n: c for m in metas().values() for n, c in m["exit_code_by_key"].items()}
             names = [n for n in names if codes[n] not in KILLED]
         print(f"testing {len(names)} mutants of {len(selection)} files", flush=True)
+        before = {f: dict(m["exit_code_by_key"]) for f, m in metas().items()}
         subprocess.run(["mutmut", "run", "--max-children", str(args.max_children), *names],
                        cwd=ROOT, env=env)
+        if args.survivors:
+            keep_verdicts(before, set(names))
     selection = chosen(files, args.rate, args.min_per_file)
     report(selection, env)
     print(f"wall time {time.perf_counter() - t0:.0f} s")
