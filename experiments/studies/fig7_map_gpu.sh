@@ -11,7 +11,7 @@ indices() {  # the design's variant indices whose name matches the regex $1
 attempt() {  # attempt NAME VARIANTS: run the map if its loop fits what is left (minus 100 s)
   local left=$((budget - (SECONDS - start) - 100))
   echo "[gpu] $1: ${left} s for the loop"
-  python3 -m experiments.studies.fig7_map --variants "$2" --step-unroll 40 --fig8-grid 0 \
+  python3 -m experiments.studies.fig7_map --variants "$2" --step-unroll 32 --fig8-grid 0 \
     --no-progress --max-run-seconds "$left" --out "$out/$1"
 }
 attempt map all && exit 0
