@@ -6,6 +6,7 @@
     python -m tools.mutation --files jpgpe/es.py  # one module
     python -m tools.mutation --survivors          # only the last run's survivors (new tests;
                                                   # the other verdicts are kept)
+    python -m tools.mutation NAME ...             # only these mutants (as ``mutmut show``)
     python -m tools.mutation --report-only        # the table of the last run, no new run
 
 What is mutated, which tests run and how, is ``[tool.mutmut]`` in pyproject.toml: the
@@ -154,7 +155,8 @@ def main(argv=None) -> int:
                    help="comma-separated source files (as jpgpe/es.py); default: all mutated")
     p.add_argument("--max-children", type=int, default=2, help="mutants tested at once")
     p.add_argument("--survivors", action="store_true",
-                   help="test again only the sampled mutants that survived (or were not run)")
+                   help="test again only the sampled mutants that survived (or had no tests)")
+    p.add_argument("names", nargs="*", help="test only these mutants (mutmut's names)")
     p.add_argument("--report-only", action="store_true")
     args = p.parse_args(argv)
     env = environment()
@@ -164,14 +166,16 @@ def main(argv=None) -> int:
         subprocess.run([sys.executable, "-c", GENERATE], cwd=ROOT, env=env, check=True)
         selection = chosen(files, args.rate, args.min_per_file)
         names = [n for ns in selection.values() for n in ns]
-        if args.survivors:
+        if args.survivors:  # survived, or no test reached it; not the mutants never run
             codes = {n: c for m in metas().values() for n, c in m["exit_code_by_key"].items()}
-            names = [n for n in names if codes[n] not in KILLED]
+            names = [n for n in names if codes[n] is not None and codes[n] not in KILLED]
+        if args.names:
+            names = args.names
         print(f"testing {len(names)} mutants of {len(selection)} files", flush=True)
         before = {f: dict(m["exit_code_by_key"]) for f, m in metas().items()}
         subprocess.run(["mutmut", "run", "--max-children", str(args.max_children), *names],
                        cwd=ROOT, env=env)
-        if args.survivors:
+        if args.survivors or args.names:
             keep_verdicts(before, set(names))
     selection = chosen(files, args.rate, args.min_per_file)
     report(selection, env)
