@@ -165,3 +165,14 @@ def test_sample_symmetric_draws_choice_and_noise_from_one_uniform_call():
     np.testing.assert_array_equal(np.asarray(centers), pick(mix.means))
     np.testing.assert_allclose(np.asarray(eps), pick(mix.stds) * np.sqrt(2.0) * erfinv(v[1]),
                                rtol=2e-5, atol=1e-6)
+    # one random-bits call of 2 · P · n numbers serves both (K + 1 times fewer than Gumbel-max)
+    def bits(jaxpr):  # the shapes of the random_bits calls, nested jaxprs included
+        for e in jaxpr.eqns:
+            if e.primitive.name == "random_bits":
+                yield e.outvars[0].aval.shape
+            for sub in e.params.values():
+                if hasattr(sub, "jaxpr"):
+                    yield from bits(getattr(sub.jaxpr, "jaxpr", sub.jaxpr))
+
+    traced = jax.make_jaxpr(lambda k: dist.sample_symmetric(k, mix, 4))(jax.random.key(7))
+    assert list(bits(traced.jaxpr)) == [(2, 4, 5)]
