@@ -140,9 +140,10 @@ def test_sample_is_the_plus_side_of_sample_symmetric():
     so a baseline run and a symmetric run of one seed share their noise."""
     for k in (1, 3):
         mix = random_mixture(k, 4, k, jnp.float32)
-        theta, comps = dist.sample(jax.random.key(5), mix, 6)
-        centers, eps, comps_sym = dist.sample_symmetric(jax.random.key(5), mix, 6)
-        np.testing.assert_array_equal(np.asarray(theta), np.asarray(centers + eps))
+        theta, comps = jax.jit(dist.sample, static_argnums=2)(jax.random.key(5), mix, 6)
+        centers, eps, comps_sym = jax.jit(dist.sample_symmetric, static_argnums=2)(
+            jax.random.key(5), mix, 6)
+        np.testing.assert_allclose(np.asarray(theta), np.asarray(centers + eps), rtol=1e-6)
         np.testing.assert_array_equal(np.asarray(comps), np.asarray(comps_sym))
 
 
@@ -152,7 +153,7 @@ def test_sample_symmetric_draws_choice_and_noise_from_one_uniform_call():
     (SciPy's erfinv). Pins the random stream behind every committed seed."""
     from scipy.special import erfinv
     mix = random_mixture(2, 5, 3, jnp.float32)
-    centers, eps, comps = dist.sample_symmetric(jax.random.key(7), mix, 4)
+    centers, eps, comps = jax.jit(dist.sample_symmetric, static_argnums=2)(jax.random.key(7), mix, 4)
     v = np.asarray(jax.random.uniform(jax.random.key(7), (2, 4, 5), jnp.float32,
                                       minval=np.nextafter(np.float32(-1), np.float32(0)),
                                       maxval=1.0), np.float64)

@@ -148,7 +148,7 @@ def test_ask_follows_the_documented_mutation_formula():
                  tau_global=0.3, tau_local=0.2)
     state = s.init(jax.random.key(0))
     state = state._replace(steps=jnp.array([[0.5, 1.0, 2.0], [2.0, 1.0, 0.5]]))
-    offspring, ask = s.ask(jax.random.key(1), state)
+    offspring, ask = jax.jit(s.ask)(jax.random.key(1), state)
     _, kg, kl, kx = jax.random.split(jax.random.key(1), 4)
     base_x = np.asarray(state.parents).mean(0)
     base_s = np.exp(np.log(np.asarray(state.steps)).mean(0))
