@@ -120,6 +120,8 @@ def test_fig7_map_quick(tmp_path):
     d = np.load(tmp_path / "runs.npz")
     assert d["centre"].shape == (2 * 2, 3) and d["centre_curve"].shape == (4, 4)
     assert d["sys_mpgpe_k2_means"].shape == (2, 2, 3)
+    both = fig7_map.main(["--combine", f"{tmp_path},{tmp_path}", "--out", str(tmp_path / "c")])
+    assert both["totals"]["variants_run"] == 1 and (tmp_path / "c" / "map.png").is_file()
 
 
 def test_fig7_map_keys_do_not_depend_on_the_selection():

@@ -74,6 +74,9 @@ def build_parser():
                         "longer than this")
     p.add_argument("--analyse", type=Path, default=None,
                    help="only redo the report from this folder's runs.npz")
+    p.add_argument("--combine", default=None,
+                   help="only write one map (cells.csv, map.png, summary.json) to --out from "
+                        "this comma list of result folders")
     p.add_argument("--fig8-grid", type=cli.nonnegative_int, default=256,
                    help="grid of the Fig. 8 slice (0: no slice)")
     return p
@@ -101,6 +104,8 @@ def strategy_of(name: str, k: int):
 def main(argv=None):
     args = cli.parse_args(build_parser(), argv,
                           quick=dict(runs=2, evaluations=400, log_points=4, fig8_grid=16))
+    if args.combine is not None:
+        return report.combine(args.combine.split(","), args.out)
     if args.analyse is not None:
         return report.report(args.analyse, fig8_grid=args.fig8_grid)
     from experiments.studies import fig7_map_run as run

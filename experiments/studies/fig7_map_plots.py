@@ -34,9 +34,9 @@ def map_figure(path: Path, rows, ver, variants) -> None:
                 color="k" if frac[i, j] > 0.6 else "w")
     ax.set_xticks(range(len(GROUPS)), COLUMNS, fontsize=8)
     ax.set_yticks(range(len(names)), names, fontsize=7)
-    runs = rows[0]["runs"] if rows else 0
-    ax.set_title(f"Fig. 7 map: final centres balancing (of {runs}); cell = centre/best sample/"
-                 "spinning; C contrast, + direction, R reversed", fontsize=8)
+    runs = " or ".join(str(n) for n in sorted({r["runs"] for r in rows}))
+    ax.set_title(f"Fig. 7 map: final centres balancing (of {runs} runs); cell = centre/best "
+                 "sample/spinning; C contrast, + direction, R reversed", fontsize=8)
     fig.colorbar(im, ax=ax, fraction=0.04, label="fraction of final centres balancing")
     fig.tight_layout()
     fig.savefig(path)

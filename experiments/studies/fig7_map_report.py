@@ -140,3 +140,26 @@ def write_csv(path: Path, rows: list[dict]) -> None:
         w = csv.DictWriter(f, fieldnames=list(rows[0]))
         w.writeheader()
         w.writerows(rows)
+
+
+def combine(folders, out: Path) -> dict:
+    """One map of several folders' cells (a variant's cells from the first folder that has
+    them): ``out/cells.csv``, ``out/map.png`` and ``out/summary.json``."""
+    from experiments.studies import fig7_map, fig7_map_plots as plots
+
+    rows, ver, seen = [], [], set()
+    for folder in folders:
+        s = json.loads((Path(folder) / "summary.json").read_text())
+        new = {r["variant"] for r in s["cells"]} - seen
+        rows += [dict(r, folder=Path(folder).name) for r in s["cells"] if r["variant"] in new]
+        ver += [x for x in s["verdicts"] if x["variant"] in new]
+        seen |= new
+    variants = [v for v in fig7_map.design() if v["name"] in seen]
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    write_csv(out / "cells.csv", rows)
+    plots.map_figure(out / "map.png", rows, ver, variants)
+    summary = {"folders": [str(f) for f in folders], "totals": totals(ver, variants),
+               "verdicts": ver}
+    records.write_json(out / "summary.json", summary)
+    return summary
