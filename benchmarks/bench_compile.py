@@ -26,7 +26,8 @@ def lowered_segments(count: int, dim: int, runs: int, offset: int) -> list:
     import jax.numpy as jnp
 
     import jpgpe
-    from jpgpe.loop import checks, keys, programs, results, steps
+    from jpgpe.loop import checks, programs, results
+    from jpgpe.loop.optimize import first_carry
     from jpgpe.tasks.rastrigin import rastrigin
 
     makers = (lambda n: jpgpe.SysMPGPE(n, (-5.12, 5.12)), lambda n: jpgpe.PGPE(n, (-5.12, 5.12)),
@@ -37,9 +38,7 @@ def lowered_segments(count: int, dim: int, runs: int, offset: int) -> list:
         strategy = makers[i % len(makers)](n)
         progs = programs.build(strategy, rastrigin, 1.0, None, runs, 1)
         hp = checks.per_run_hyperparams(strategy, None, runs)
-        init_keys, run_keys = keys.run_keys(jax.random.key(0), runs)
-        states, fitness_states = progs.init(init_keys, hp)
-        carry = steps.init_carry(states, run_keys, n, jnp.float32, fitness_states)
+        carry = first_carry(progs, strategy, jax.random.key(0), runs, hp, jnp.float32, None, 1.0)
         curves = results.empty_curves(runs, 200, jnp.float32)
         out.append(progs.segment.lower(10, carry, curves, 0, 5))
     return out
