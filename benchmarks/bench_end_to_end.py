@@ -120,6 +120,9 @@ def parse(argv):
                    help="like --resume, but take the finished figures from FILE")
     p.add_argument("--stop-after", type=float, default=None, metavar="S",
                    help="start no new figure once S seconds have passed (then --resume)")
+    p.add_argument("--compile-cache", type=Path, default=None, metavar="DIR",
+                   help="the reproduction's --compile-cache (a second run with the same DIR "
+                        "measures the reproduction with its programs already compiled)")
     p.add_argument("--isolate", action="store_true",
                    help=f"each figure in its own `python -m {REPRODUCE}` process")
     p.add_argument("--timeout", type=float, default=None,
@@ -166,6 +169,7 @@ def reproduce_argv(fig: str, args, root: Path, summary: Path) -> list[str]:
             "--seed", str(args.seed), "--no-progress"]
     argv += ["--quick"] if args.quick else []
     argv += ["--runs", str(args.runs)] if args.runs else []
+    argv += ["--compile-cache", str(args.compile_cache)] if args.compile_cache else []
     return argv
 
 

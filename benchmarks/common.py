@@ -188,12 +188,10 @@ def enable_compilation_cache() -> str:
     """
     import tempfile
 
-    import jax
+    from experiments.lib import cli
 
     folder = tempfile.mkdtemp(prefix="jpgpe-bench-cache-")
-    jax.config.update("jax_compilation_cache_dir", folder)
-    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
-    jax.config.update("jax_persistent_cache_min_entry_size_bytes", -1)
+    cli.use_compile_cache(folder)
     return folder
 
 

@@ -173,6 +173,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--evaluations", type=cli.positive_int, default=None,
                    help="evaluations per run for every figure (default: each figure's own)")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
+    cli.add_compile_cache_option(p)
     p.add_argument("--summary", type=Path, default=None, help="also write the table as JSON here")
     p.add_argument("--claims", action="store_true",
                    help="run nothing: print the claims table (markdown) from the results "
@@ -229,6 +230,7 @@ def main(argv=None) -> int:
     if args.claims:
         print(claims_markdown(args.out_root or records.RESULTS_ROOT))
         return 0
+    cli.use_compile_cache(args.compile_cache)
     selected = [f for f in (args.only or FIGURES) if f not in set(args.skip)]
     root = args.out_root or (records.RESULTS_ROOT / "_scratch" if args.quick
                              else records.RESULTS_ROOT)

@@ -135,11 +135,34 @@ def make_parser(experiment: str, description: str | None = None, *, module: str,
                         "'runs' (whole runs per device; --runs divisible by the device count), "
                         "'pairs' (every update's samples split over the devices, for few runs "
                         "with many pairs) or 'none' (default)")
+    add_compile_cache_option(p)
     p.add_argument("--unroll", type=positive_int, default=1,
                    help="updates per iteration of the compiled loop (jpgpe.optimize's unroll; "
                         "8 is faster on a GPU, same results)")
     p.set_defaults(_defaults=dict(runs=runs, evaluations=evaluations, log_points=log_points))
     return p
+
+
+def add_compile_cache_option(parser: argparse.ArgumentParser) -> None:
+    """``--compile-cache DIR``: keep XLA executables in DIR (see :func:`use_compile_cache`)."""
+    parser.add_argument("--compile-cache", type=Path, default=None, metavar="DIR",
+                        help="keep compiled XLA programs in DIR (JAX's persistent "
+                             "compilation cache): a second run with the same shapes loads "
+                             "them instead of compiling; results are unchanged")
+
+
+def use_compile_cache(folder: Path | str | None) -> None:
+    """Turn on JAX's persistent compilation cache in ``folder`` (created), for every
+    program however quick its compilation; None leaves JAX's setting as it is."""
+    if folder is None:
+        return
+    import jax
+
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    jax.config.update("jax_compilation_cache_dir", str(folder))
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
+    jax.config.update("jax_persistent_cache_min_entry_size_bytes", -1)
 
 
 def figure_parser(figure: presets.Figure, experiment: str, description: str | None, *,
@@ -192,6 +215,7 @@ def parse_args(parser: argparse.ArgumentParser, argv: Sequence[str] | None = Non
         parser.error(f"--out {args.out} exists and is not a folder")
     args.out.mkdir(parents=True, exist_ok=True)
     args.argv = list(sys.argv[1:] if argv is None else argv)
+    use_compile_cache(getattr(args, "compile_cache", None))
     return args
 
 
