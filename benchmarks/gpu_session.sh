@@ -10,6 +10,10 @@
 #   STOP_AFTER=300 bash benchmarks/gpu_session.sh user_loop  # optimize vs bare loop vs evosax,
 #                                               # then the whole reproduction, timed
 #   bash benchmarks/gpu_session.sh rl          # env steps/s through optimize (needs .whl-rl/)
+#   JOBS=4 COMPILE_CACHE=/tmp/xla bash benchmarks/gpu_session.sh reproduce  # the reproduction in
+#                                               # JOBS processes, timed -> reproduce.json, repro.tgz
+#   MAP_SECONDS=380 bash benchmarks/gpu_session.sh map          # the Fig. 7 map (issue 14) -> map.tgz
+#   FACTORIAL_SECONDS=430 bash benchmarks/gpu_session.sh factorial  # issue 15's factorial -> rf.tgz
 #   FIGS=fig7,fig8 bash benchmarks/gpu_session.sh end_to_end   # full-size reproduction, timed;
 #                                               # again without FIGS (--resume) for the rest
 #
@@ -81,7 +85,7 @@ case "${1:-}" in
     T=${T_RNG:-60} bench rng bench_rng
     T=${T_COMPILE:-90} bench compile bench_compile
     T=${T_E2E:-400} bench end_to_end bench_end_to_end --out benchmarks/results/end_to_end-gpu.json \
-      ${STOP_AFTER:+--stop-after $STOP_AFTER}
+      ${STOP_AFTER:+--stop-after $STOP_AFTER} ${COMPILE_CACHE:+--compile-cache $COMPILE_CACHE}
     ;;
   rl)  # env steps/s through optimize (issue 13); Playground from the wheels in .whl-rl/
     if [ -d .whl-rl ] && [ ! -e /tmp/site/.jpgpe-rl-wheels ]; then
@@ -89,6 +93,26 @@ case "${1:-}" in
         --target /tmp/site .whl-rl/*.whl && touch /tmp/site/.jpgpe-rl-wheels
     fi
     bench rl bench_rl ${RL_ARGS:-}
+    ;;
+  map)  # the Fig. 7 map (issue 14) in its registered fallback order, MAP_SECONDS for all of it
+    bash experiments/studies/fig7_map_gpu.sh "$out/map" "${MAP_SECONDS:-380}" > "$out/map.log" 2>&1
+    echo "   map exit $?"; tail -n 20 "$out/map.log"
+    tar -czf "$out/map.tgz" -C "$out" map && rm -rf "$out/map"
+    ;;
+  reproduce)  # the whole reproduction as a user runs it: JOBS figure processes (default 4), timed
+    t0=$SECONDS
+    timeout "${T_E2E:-500}" python3 -m experiments.reproduce --no-progress --jobs "${JOBS:-4}" \
+      --out-root "$out/repro" --summary "$out/reproduce.json" \
+      ${COMPILE_CACHE:+--compile-cache $COMPILE_CACHE} > "$out/reproduce.log" 2>&1
+    echo "   reproduce --jobs ${JOBS:-4}: exit $? after $((SECONDS - t0)) s" | tee -a "$out/reproduce.log"
+    tail -n 14 "$out/reproduce.log"
+    tar -czf "$out/repro.tgz" -C "$out" repro && rm -rf "$out/repro"
+    ;;
+  factorial)  # issue 15's readings factorial, FACTORIAL_SECONDS of it
+    python3 -m experiments.studies.readings_factorial --time-budget "${FACTORIAL_SECONDS:-430}" \
+      --no-progress --out "$out/rf" > "$out/factorial.log" 2>&1
+    echo "   factorial exit $?"; tail -n 20 "$out/factorial.log"
+    tar -czf "$out/rf.tgz" -C "$out" rf && rm -rf "$out/rf"
     ;;
   scaling)  # optimize(shard=...) on 1, 2, 4, ... GPUs of the host (issue 16)
     T=${T:-540} bench scaling bench_scaling
@@ -99,10 +123,10 @@ case "${1:-}" in
       bench end_to_end bench_end_to_end --only "$FIGS" --out "$e2e"
     else
       bench end_to_end_resume bench_end_to_end --resume --out "$e2e" \
-        ${STOP_AFTER:+--stop-after $STOP_AFTER}
+        ${STOP_AFTER:+--stop-after $STOP_AFTER} ${COMPILE_CACHE:+--compile-cache $COMPILE_CACHE}
     fi
     ;;
-  *) echo "usage: bash benchmarks/gpu_session.sh strategies|pendulum|twin_unroll|user_loop|rl|scaling|end_to_end" >&2
+  *) echo "usage: bash benchmarks/gpu_session.sh strategies|pendulum|twin_unroll|user_loop|rl|reproduce|map|factorial|scaling|end_to_end" >&2
      exit 2 ;;
 esac
 # one archive: the lent machine returns only a few files per call

@@ -3,6 +3,7 @@
     python -m experiments.reproduce --quick          # tiny versions, a few minutes on 2 cores
     python -m experiments.reproduce                  # paper sizes (hours on a CPU; use a GPU)
     python -m experiments.reproduce --only fig2,fig6 --runs 20
+    python -m experiments.reproduce --jobs 4         # four figures at a time, in processes
     python -m experiments.reproduce --claims         # paper claim vs measured, from results/
 
 Each figure is the module named in :data:`FIGURES`, with a ``main(argv) -> dict``
@@ -18,13 +19,14 @@ import argparse
 import importlib
 import json
 import sys
+import tempfile
 import time
 import traceback
 from pathlib import Path
 
 from jpgpe import presets
 
-from experiments.lib import cli, records, tables
+from experiments.lib import cli, jobs, records, tables
 
 #: figure -> the module that makes it
 FIGURES = {
@@ -174,6 +176,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="evaluations per run for every figure (default: each figure's own)")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
     cli.add_compile_cache_option(p)
+    p.add_argument("--jobs", type=cli.positive_int, default=1,
+                   help="figures run at once, each in its own process (default 1: one after "
+                        "another in this process); its output goes to <experiment>/reproduce.log")
     p.add_argument("--summary", type=Path, default=None, help="also write the table as JSON here")
     p.add_argument("--claims", action="store_true",
                    help="run nothing: print the claims table (markdown) from the results "
@@ -198,6 +203,17 @@ def figure_argv(args, out: Path) -> list[str]:
     argv += ["--runs", str(args.runs)] if args.runs else []
     argv += ["--evaluations", str(args.evaluations)] if args.evaluations else []
     argv += ["--no-progress"] if args.no_progress else []
+    return argv
+
+
+def child_argv(fig: str, args, root: Path, summary: Path) -> list[str]:
+    """The command line (after ``python``) of one figure's own reproduce process."""
+    argv = ["-m", "experiments.reproduce", "--only", fig, "--out-root", str(root),
+            "--summary", str(summary), "--seed", str(args.seed), "--no-progress"]
+    argv += ["--quick"] if args.quick else []
+    argv += ["--runs", str(args.runs)] if args.runs else []
+    argv += ["--evaluations", str(args.evaluations)] if args.evaluations else []
+    argv += ["--compile-cache", str(args.compile_cache)] if args.compile_cache else []
     return argv
 
 
@@ -234,9 +250,16 @@ def main(argv=None) -> int:
     selected = [f for f in (args.only or FIGURES) if f not in set(args.skip)]
     root = args.out_root or (records.RESULTS_ROOT / "_scratch" if args.quick
                              else records.RESULTS_ROOT)
-    table = [run_figure(fig, args, root) for fig in selected]
+    if args.jobs > 1:
+        with tempfile.TemporaryDirectory(prefix="jpgpe-reproduce-") as scratch:
+            table = jobs.run_figures(
+                selected, args.jobs, lambda fig, summary: child_argv(fig, args, root, summary),
+                lambda fig: root / experiment_of(fig) / "reproduce.log", Path(scratch))
+    else:
+        table = [run_figure(fig, args, root) for fig in selected]
     print("\n" + "=" * 80)
-    tables.print_table(table, columns=["figure", "status", "wall_s", "result"],
+    columns = ["figure", "status", "wall_s"] + (["process_wall_s"] if args.jobs > 1 else [])
+    tables.print_table(table, columns=columns + ["result"],
                        title="reproduce: results" + (" (--quick: tiny sizes, not the paper's)"
                                                      if args.quick else ""))
     print(f"outputs under {root}/")
