@@ -103,7 +103,7 @@ case "${1:-}" in
     t0=$SECONDS
     timeout "${T_E2E:-500}" python3 -m experiments.reproduce --no-progress --jobs "${JOBS:-4}" \
       --out-root "$out/repro" --summary "$out/reproduce.json" \
-      ${COMPILE_CACHE:+--compile-cache $COMPILE_CACHE} > "$out/reproduce.log" 2>&1
+      ${COMPILE_CACHE:+--compile-cache $COMPILE_CACHE} ${REPRO_ARGS:-} > "$out/reproduce.log" 2>&1
     echo "   reproduce --jobs ${JOBS:-4}: exit $? after $((SECONDS - t0)) s" | tee -a "$out/reproduce.log"
     tail -n 14 "$out/reproduce.log"
     tar -czf "$out/repro.tgz" -C "$out" repro && rm -rf "$out/repro"
