@@ -58,38 +58,48 @@ def fig7_figure(path: Path, d, variant) -> None:
                       hline=variant["num_steps"] / 4, hline_label="balancing threshold T/4")
 
 
-def slice_returns(variant, grid: int, omega_weight: float = 25.0, span: float = 20.0):
+def slice_returns(variant, grid: int, omega_weight: float = 25.0, span: float = 20.0,
+                  window=None):
     """Returns on the (bias, angle weight) grid at w_omega = ``omega_weight``: ``(grid,
-    grid)`` (rows bias, columns angle weight), and the axis."""
+    grid)`` (rows bias, columns angle weight), and the axes ``(angle axis, bias axis)``;
+    both span [−span, span] unless ``window`` = (angle low, high, bias low, high)."""
     import jax
     import jax.numpy as jnp
 
     from jpgpe.tasks.pendulum import variants as pv
 
-    axis = np.linspace(-span, span, grid)
-    w_angle, w_bias = np.meshgrid(axis, axis)
+    lo_a, hi_a, lo_b, hi_b = window if window is not None else (-span, span, -span, span)
+    axes = np.linspace(lo_a, hi_a, grid), np.linspace(lo_b, hi_b, grid)
+    w_angle, w_bias = np.meshgrid(*axes)
     w = np.stack([w_bias.ravel(), w_angle.ravel(), np.full(grid * grid, omega_weight)], 1)
     v = pv.stack([pv.make_variant(variant["pole"], variant["u_max"], damping=variant["damping"],
                                   coulomb=variant["coulomb"], scaling=variant["scaling"],
                                   num_steps=variant["num_steps"])] * (grid * grid))
     run = jax.jit(lambda v, w: pv.returns(v, w, variant["num_steps"])[0])
-    return np.asarray(run(v, jnp.asarray(w, jnp.float32))).reshape(grid, grid), axis
+    return np.asarray(run(v, jnp.asarray(w, jnp.float32))).reshape(grid, grid), axes
 
 
-def fig8_figure(path: Path, variant, grid: int) -> None:
-    """Fig. 8 for one variant: the return over (angle weight, bias) at w_omega = 25, full
-    scale and clipped to the non-balancing range."""
+def fig8_figure(path: Path, variant, grid: int, omega_weight: float = 25.0,
+                points=None, points_label: str = "", window=None) -> None:
+    """Fig. 8 for one variant: the return over (angle weight, bias) at w_omega =
+    ``omega_weight`` (over ``window``, see :func:`slice_returns`), full scale and clipped to
+    the non-balancing range; ``points`` ``(N, 2)`` (angle weight, bias) are marked."""
     plt = plots.pyplot()
-    ret, axis = slice_returns(variant, grid)
+    ret, (x, y) = slice_returns(variant, grid, omega_weight, window=window)
     h = variant["num_steps"] / 4
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.6), dpi=110)
-    ext = (axis[0], axis[-1], axis[0], axis[-1])
+    ext = (x[0], x[-1], y[0], y[-1])
     for ax, vmax, title in ((axes[0], None, "return"),
                             (axes[1], h, "clipped at T/4 (spinning range)")):
-        im = ax.imshow(ret, origin="lower", extent=ext, cmap="magma", vmax=vmax)
+        im = ax.imshow(ret, origin="lower", extent=ext, cmap="magma", vmax=vmax,
+                       aspect="auto")
+        if points is not None and len(points):
+            ax.scatter(points[:, 0], points[:, 1], s=12, facecolors="none", edgecolors="c",
+                       linewidths=0.8, label=points_label)
+            ax.legend(loc="upper right", fontsize=7)
         ax.set_xlabel("angle weight w1")
         ax.set_ylabel("bias weight w0")
-        ax.set_title(f"{variant['name']}, w_omega = 25: {title}", fontsize=8)
+        ax.set_title(f"{variant['name']}, w_omega = {omega_weight:g}: {title}", fontsize=8)
         fig.colorbar(im, ax=ax, fraction=0.046)
     bal = ret >= h
     axes[0].text(0.02, 0.02, f"{int(bal.sum())} of {ret.size} cells >= T/4, max "
