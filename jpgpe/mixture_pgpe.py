@@ -17,6 +17,8 @@ module) and applies it with :mod:`jpgpe.kernels`: through an optax transformatio
 """
 from __future__ import annotations
 
+import math
+
 from typing import Any, NamedTuple
 
 import jax
@@ -112,6 +114,9 @@ class MixturePGPE(Strategy):
       num_pairs: symmetric pairs per update (``sampling="symmetric"``; population 2·pairs).
       num_samples: samples per update (``sampling="baseline"``). 1 is the paper's protocol.
       lr_mu, lr_sigma, lr_pi: α_μ, α_σ, α_π.
+      pi_step: ``"fixed"`` (α_π = ``lr_pi``) or ``"kl_matched"`` (α_π = 2 α_σ / √(K − 1),
+        the step whose KL divergence per update equals the σ step's; ``lr_pi`` is then
+        unused); see :func:`pi_step_size`.
       normalize: reward normalisation of Sec. II-G (Eq. 16, 17).
       max_reward: known maximum reward m (None: best reward seen so far).
       max_reward_decay: with ``max_reward=None``, m is a running maximum that decays
@@ -145,6 +150,7 @@ class MixturePGPE(Strategy):
         lr_mu: float = 0.2,
         lr_sigma: float = 0.2,
         lr_pi: float = 0.1,
+        pi_step: str = "fixed",
         normalize: bool = True,
         max_reward: float | None = None,
         baseline_decay: float = 0.9,
@@ -165,6 +171,7 @@ class MixturePGPE(Strategy):
         self.num_pairs, self.num_samples = _draw_counts(sampling, num_pairs, num_samples)
         self.population_size = 2 * self.num_pairs if sampling == "symmetric" else self.num_samples
         self.normalize = bool(normalize)
+        self.pi_step = validation.one_of("pi_step", pi_step, set(PI_STEPS))
         self.baseline_update = validation.one_of("baseline_update", baseline_update,
                                                  {"after", "before"})
         self.sigma_positive_only = bool(sigma_positive_only)
@@ -207,6 +214,7 @@ class MixturePGPE(Strategy):
             **draws,
             "normalize": self.normalize,
             **({} if self.baseline_update == "after" else {"baseline_update": "before"}),
+            **({} if self.pi_step == "fixed" else {"pi_step": self.pi_step}),
         }
 
     def sample_axes(self) -> dict[str, int]:
@@ -275,7 +283,8 @@ class MixturePGPE(Strategy):
         """One update (Eq. 12-17); where ``ok`` is false (no finite reward) the state stays."""
         hp = state.hyperparams
         best, m, baseline = self._reward_statistics(state, rewards, self.baseline_update)
-        lr = {"means": hp.lr_mu, "stds": hp.lr_sigma, "weights": hp.lr_pi}
+        lr = {"means": hp.lr_mu, "stds": hp.lr_sigma,
+              "weights": pi_step_size(self.pi_step, hp, self.num_components)}
         floors = (self.min_std, self.min_weight)
         if self.sampling == "symmetric":
             per_pair = self._pair_gradients(ask_state, rewards, baseline, m, hp)
@@ -393,6 +402,23 @@ class MixturePGPE(Strategy):
 
     def _spread_factor(self, factor):
         return jnp.where(factor > 0, factor, 0.0) if self.sigma_positive_only else factor
+
+
+#: the rules for α_π (:func:`pi_step_size`)
+PI_STEPS = ("fixed", "kl_matched")
+
+
+def pi_step_size(rule: str, hp: MixtureHyperparams, num_components: int):
+    """α_π under ``rule``: ``"fixed"``: ``hp.lr_pi``; ``"kl_matched"``: 2 α_σ / √(K − 1).
+
+    The KL-matched step: a π step Δπ = α_π f (e_k − π) (Eq. 15/16 after renormalising)
+    has KL ½ α_π² f² (K − 1) on average over the chosen k; the σ step of the same factor f
+    has KL 2 α_σ² f² (log σ moves by α_σ f (ε²/σ² − 1)). Equal KL gives this α_π.
+    docs/lab-notes/PI_STEP_PREREGISTRATION.md derives it.
+    """
+    if rule == "fixed" or num_components == 1:
+        return hp.lr_pi
+    return 2.0 * hp.lr_sigma / math.sqrt(num_components - 1)
 
 
 def _responsibilities(sampling: str, responsibilities: str | None) -> str:
