@@ -205,6 +205,18 @@ def write_json(path: Path | str, obj: Any, *, allow_nan: bool = False) -> Path:
     return path
 
 
+def write_csv(path: Path | str, rows: Sequence[Mapping[str, Any]]) -> Path:
+    """``rows`` as CSV, one column per key any row has (blank where a row lacks it)."""
+    import csv
+
+    fields = list(dict.fromkeys(k for row in rows for k in row))
+    with open(path, "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=fields, restval="")
+        w.writeheader()
+        w.writerows(rows)
+    return Path(path)
+
+
 def list_files(folder: Path | str, *, exclude: Sequence[str] = ()) -> list[dict[str, Any]]:
     """``[{"name": relative path, "bytes": size}, ...]`` of every file under ``folder``."""
     folder = Path(folder)

@@ -8,7 +8,6 @@ not and ends at least 2 full turns from the start.
 """
 from __future__ import annotations
 
-import csv
 import json
 import math
 from pathlib import Path
@@ -104,7 +103,7 @@ def report(folder: Path, fig8_grid: int = 256) -> dict:
     variants = meta["variants"]
     rows = cell_rows(d, variants)
     ver = verdicts(rows)
-    write_csv(folder / "cells.csv", rows)
+    records.write_csv(folder / "cells.csv", rows)
     summary = {"totals": totals(ver, variants), "cells": rows, "verdicts": ver,
                "timing": meta.get("timing"), "command": meta.get("command"),
                "machine": meta.get("machine"), "git_commit": meta.get("git_commit")}
@@ -134,14 +133,6 @@ def print_cells(rows, ver, tot) -> None:
     print(json.dumps(tot))
 
 
-def write_csv(path: Path, rows: list[dict]) -> None:
-    """``rows`` (dicts with the same keys) as CSV."""
-    with open(path, "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
-
-
 def combine(folders, out: Path) -> dict:
     """One map of several folders' cells (a variant's cells from the first folder that has
     them): ``out/cells.csv``, ``out/map.png`` and ``out/summary.json``."""
@@ -157,7 +148,7 @@ def combine(folders, out: Path) -> dict:
     variants = [v for v in fig7_map.design() if v["name"] in seen]
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    write_csv(out / "cells.csv", rows)
+    records.write_csv(out / "cells.csv", rows)
     plots.map_figure(out / "map.png", rows, ver, variants)
     summary = {"folders": [str(f) for f in folders], "totals": totals(ver, variants),
                "verdicts": ver}

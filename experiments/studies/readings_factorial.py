@@ -29,7 +29,6 @@ quality curve), ``readings.csv`` (the 48 readings against the registered criteri
 """
 from __future__ import annotations
 
-import csv
 import dataclasses
 import itertools
 import json
@@ -367,13 +366,8 @@ def analyse(records_: list[dict], finals: dict, n: int) -> dict:
 
 
 def _write_csv(path: Path, rows: list[dict]) -> None:
-    if not rows:
-        return
-    fields = list(dict.fromkeys(k for r in rows for k in r))
-    with open(path, "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=fields)
-        w.writeheader()
-        w.writerows(rows)
+    if rows:
+        records.write_csv(path, rows)
 
 
 def write_cells(out: Path, recs: list[dict], curves: dict, evaluations) -> None:
