@@ -17,6 +17,8 @@ module) and applies it with :mod:`jpgpe.kernels`: through an optax transformatio
 """
 from __future__ import annotations
 
+import copy
+import math
 from typing import Any, NamedTuple
 
 import jax
@@ -110,6 +112,11 @@ class MixturePGPE(Strategy):
       responsibilities: ``"exact"`` (Eq. 11) or ``"simplified"`` (Sec. II-D); symmetric
         sampling requires ``"simplified"``.
       num_pairs: symmetric pairs per update (``sampling="symmetric"``; population 2·pairs).
+      pair_rule: how the pairs of one update combine (symmetric sampling; all equal at one
+        pair): ``"mean"`` (ĝ = the mean of the pairs' contributions, the default), ``"sum"``
+        (their sum: every pair keeps the pull it has alone), ``"sqrt"`` (the sum / √pairs)
+        or ``"sequential"`` (one one-pair update per pair, in order, from the evolving
+        state). See :data:`PAIR_RULES`.
       num_samples: samples per update (``sampling="baseline"``). 1 is the paper's protocol.
       lr_mu, lr_sigma, lr_pi: α_μ, α_σ, α_π.
       normalize: reward normalisation of Sec. II-G (Eq. 16, 17).
@@ -142,6 +149,7 @@ class MixturePGPE(Strategy):
         responsibilities: str | None = None,
         num_pairs: int | None = None,
         num_samples: int | None = None,
+        pair_rule: str = "mean",
         lr_mu: float = 0.2,
         lr_sigma: float = 0.2,
         lr_pi: float = 0.1,
@@ -164,6 +172,7 @@ class MixturePGPE(Strategy):
         self.responsibilities = _responsibilities(sampling, responsibilities)
         self.num_pairs, self.num_samples = _draw_counts(sampling, num_pairs, num_samples)
         self.population_size = 2 * self.num_pairs if sampling == "symmetric" else self.num_samples
+        self.pair_rule = _pair_rule(sampling, pair_rule)
         self.normalize = bool(normalize)
         self.baseline_update = validation.one_of("baseline_update", baseline_update,
                                                  {"after", "before"})
@@ -185,6 +194,16 @@ class MixturePGPE(Strategy):
         )
         self.check_hyperparams(hp)
         self._default_hyperparams = hp
+        self._one_pair = self._one_pair_twin() if self.pair_rule == "sequential" else None
+
+    def _one_pair_twin(self) -> "MixturePGPE":
+        """This strategy with one pair per update: the sub-step of ``pair_rule="sequential"``."""
+        twin = copy.copy(self)
+        twin.num_pairs, twin.population_size, twin.pair_rule = 1, 2, "mean"
+        twin._one_pair = None
+        twin.fused = kernels.use_fused(is_plain_step(self.optimizer), True,
+                                       self.num_components, 1)
+        return twin
 
     def _check_hyperparam_values(self, hp: MixtureHyperparams) -> None:
         validation.positive("lr_mu", hp.lr_mu)
@@ -205,6 +224,7 @@ class MixturePGPE(Strategy):
             "sampling": self.sampling,
             "responsibilities": self.responsibilities,
             **draws,
+            **({} if self.pair_rule == "mean" else {"pair_rule": self.pair_rule}),
             "normalize": self.normalize,
             **({} if self.baseline_update == "after" else {"baseline_update": "before"}),
         }
@@ -273,6 +293,8 @@ class MixturePGPE(Strategy):
 
     def _guarded_tell(self, state: MixtureState, ask_state, rewards: Array, ok) -> MixtureState:
         """One update (Eq. 12-17); where ``ok`` is false (no finite reward) the state stays."""
+        if self._one_pair is not None and self.num_pairs > 1:
+            return self._sequential_tell(state, ask_state, rewards, ok)
         hp = state.hyperparams
         best, m, baseline = self._reward_statistics(state, rewards, self.baseline_update)
         lr = {"means": hp.lr_mu, "stds": hp.lr_sigma, "weights": hp.lr_pi}
@@ -295,6 +317,27 @@ class MixturePGPE(Strategy):
         scalars = ("baseline", "best_reward", "num_updates")
         return fresh._replace(**kernels.tree_select(
             ok, {f: getattr(fresh, f) for f in scalars}, {f: getattr(state, f) for f in scalars}))
+
+    def _sequential_tell(self, state: MixtureState, ask: SymmetricAsk, rewards, ok):
+        """``pair_rule="sequential"``: the one-pair update (Eq. 14-16) once per pair, in order.
+
+        Each sub-step sees the state the previous one left (mixture, baseline b, maximum m);
+        the pairs were all drawn from the state at the start. A sub-step moves the
+        components its pair chose from their current values (its ε is the pair's own, as
+        θ± = μ ± ε fixes it). ``num_updates`` counts updates, not sub-steps.
+        """
+        r_plus, r_minus = jnp.split(rewards, 2)
+
+        def sub_step(s, pair):
+            eps, comps, rp, rm = pair
+            chosen = Mixture(*(dist.take_components(leaf, comps[None]) for leaf in s.mixture))
+            one = SymmetricAsk(eps[None], comps[None], chosen)
+            return self._one_pair._guarded_tell(s, one, jnp.stack([rp, rm]), ok), None
+
+        pairs = (ask.perturbations, ask.components, r_plus, r_minus)
+        state_out, _ = jax.lax.scan(sub_step, state, pairs)
+        return state_out._replace(num_updates=jnp.where(ok, state.num_updates + 1,
+                                                        state.num_updates))
 
     def _fused_update(self, mixture, ask: SymmetricAsk, per_pair: dict, lr, floors, ok):
         """:func:`jpgpe.kernels.fused_update` on the one entry per parameter that moves."""
@@ -361,15 +404,19 @@ class MixturePGPE(Strategy):
         }
 
     def _average_into_components(self, mask, per_pair: dict) -> dict:
-        """The mean of the pairs' contributions per component: ``(P, n) -> (K, n)``.
+        """The pairs' contributions per component, combined by ``pair_rule``: ``(P, n) ->
+        (K, n)``: Σ_p c · ĝ_p over the pairs that chose each component, c =
+        :data:`PAIR_RULES` ``[pair_rule](P)`` (1/P for the paper's mean).
 
         ``mask`` ``(P, K, n)`` marks each pair's chosen components (unused for K = 1).
         """
-        if self.num_components == 1:  # every pair chose the one component
+        if self.num_components == 1 and self.pair_rule == "mean":  # every pair chose it
             return {k: v.mean(0, keepdims=True) for k, v in per_pair.items()}
+        scale = PAIR_RULES[self.pair_rule](self.num_pairs)
+        if self.num_components == 1:
+            return {k: v.sum(0, keepdims=True) * scale for k, v in per_pair.items()}
         if self.num_pairs == 1:  # no reduction over pairs (a cheaper fusion)
             return {k: jnp.where(mask[0], v[0], 0.0) for k, v in per_pair.items()}
-        scale = 1.0 / self.num_pairs
         return {k: jnp.sum(jnp.where(mask, v[:, None, :], 0.0), axis=0) * scale
                 for k, v in per_pair.items()}
 
@@ -393,6 +440,24 @@ class MixturePGPE(Strategy):
 
     def _spread_factor(self, factor):
         return jnp.where(factor > 0, factor, 0.0) if self.sigma_positive_only else factor
+
+
+#: ``pair_rule`` -> the factor c(P) on the sum of P pairs' contributions (one place for the
+#: many-pair rule). "mean" is the paper's estimate averaged over pairs (Eq. 14-16); "sum"
+#: is the mean at P times the step sizes (each pair keeps its one-pair pull); "sqrt" lies
+#: between them. "sequential" sums too, but as P one-pair sub-steps
+#: (:meth:`MixturePGPE._sequential_tell`), so the factor is that of one pair.
+PAIR_RULES = {"mean": lambda p: 1.0 / p, "sum": lambda p: 1.0, "sqrt": lambda p: 1.0 / math.sqrt(p),
+              "sequential": lambda p: 1.0}
+
+
+def _pair_rule(sampling: str, pair_rule) -> str:
+    pair_rule = validation.one_of("pair_rule", pair_rule, set(PAIR_RULES))
+    if sampling != "symmetric" and pair_rule != "mean":
+        raise ValueError(f"pair_rule={pair_rule!r} applies to sampling='symmetric' (it says "
+                         "how pairs combine); baseline sampling averages its samples: use "
+                         "pair_rule='mean'")
+    return pair_rule
 
 
 def _responsibilities(sampling: str, responsibilities: str | None) -> str:

@@ -47,13 +47,15 @@ def make_groups(variants, algorithms, strategy_of, runs: int, seed: int,
     return groups
 
 
-def constants(variants, groups, dtype=jnp.float32) -> tuple[pv.Variant, pv.Variant]:
-    """The per-run and per-rollout (each run's pair) :class:`~pv.Variant` arrays."""
+def constants(variants, groups, dtype=jnp.float32,
+              population: int = 2) -> tuple[pv.Variant, pv.Variant]:
+    """The per-run and per-rollout (each run's ``population`` samples) :class:`~pv.Variant`
+    arrays."""
     by_index = {v["index"]: pv.make_variant(v["pole"], v["u_max"], damping=v["damping"],
                                             coulomb=v["coulomb"], scaling=v["scaling"],
                                             num_steps=v["num_steps"]) for v in variants}
     per_run = pv.stack([by_index[i] for g in groups for i in g.variant_index], dtype)
-    per_rollout = pv.Variant(*(np.repeat(x, 2) for x in per_run))
+    per_rollout = pv.Variant(*(np.repeat(x, population) for x in per_run))
     return per_run, per_rollout
 
 
@@ -74,8 +76,8 @@ def make_chunk(groups, per_run, per_rollout, max_steps: int, length: int, unroll
         rewards = simulate(per_rollout, flat)[0]
         out, start, means = [], 0, []
         for g, (state, _, best, best_p), ask, pop, key in zip(groups, carry, asks, pops, keys):
-            r = rewards[start:start + pop.shape[0] * 2].reshape(pop.shape[0], 2)
-            start += pop.shape[0] * 2
+            r = rewards[start:start + pop.shape[0] * pop.shape[1]].reshape(pop.shape[:2])
+            start += pop.shape[0] * pop.shape[1]
             state = jax.vmap(g.strategy.tell)(state, ask, r)
             means.append(r.mean(axis=1))
             i = jnp.argmax(r, axis=1)
@@ -112,9 +114,18 @@ def run_map(variants, algorithms, strategy_of, args):
     """Run the map; returns the arrays for ``runs.npz`` and a timing record."""
     keep = None if args.algorithms == "all" else set(args.algorithms.split(","))
     groups = make_groups(variants, algorithms, strategy_of, args.runs, args.seed, keep)
-    per_run, per_rollout = constants(variants, groups)
+    return run_groups(groups, variants, args)
+
+
+def run_groups(groups, variants, args):
+    """Run ``groups`` (one population size, ``args.evaluations`` per run, ``args.log_points``
+    chunks) in one compiled loop; returns the arrays for ``runs.npz`` and a timing record."""
+    population = groups[0].strategy.population_size
+    if any(g.strategy.population_size != population for g in groups):
+        raise ValueError("groups of one compiled loop must share the population size")
+    per_run, per_rollout = constants(variants, groups, population=population)
     max_steps = max(v["num_steps"] for v in variants)
-    updates = args.evaluations // 2
+    updates = args.evaluations // population
     length = max(updates // args.log_points, 1)
     chunk = make_chunk(groups, per_run, per_rollout, max_steps, length, args.step_unroll)
     carry = init_carry(groups)
@@ -134,7 +145,7 @@ def run_map(variants, algorithms, strategy_of, args):
     timing["run_s"] = time.perf_counter() - t0
     final = final_arrays(groups, carry, per_run, max_steps, args.step_unroll)
     final.update(centre_curve=np.stack(centre_curve, 1), mean_curve=np.stack(mean_curve, 1),
-                 curve_evaluations=2 * length * np.arange(1, args.log_points + 1))
+                 curve_evaluations=population * length * np.arange(1, args.log_points + 1))
     return final, timing
 
 
