@@ -133,11 +133,12 @@ def run_groups(groups, variants, args):
     compiled = chunk.lower(carry).compile()
     timing = {"compile_s": time.perf_counter() - t0, "updates": length * args.log_points,
               "max_steps": max_steps, "rollouts_per_update": int(per_rollout.u_max.shape[0])}
-    centre_curve, mean_curve = [], []
+    centre_curve, mean_curve, timing["chunk_end_s"] = [], [], []
     t0 = time.perf_counter()
     for i in range(args.log_points):
         carry, centre, mean = compiled(carry)
         centre_curve.append(np.asarray(centre)), mean_curve.append(np.asarray(mean))
+        timing["chunk_end_s"].append(round(time.perf_counter() - t0, 3))
         check_projection(args, i, time.perf_counter() - t0)
         if cli_progress(args) and (i + 1) % max(args.log_points // 10, 1) == 0:
             print(f"[fig7_map] {i + 1}/{args.log_points} chunks, "

@@ -50,7 +50,13 @@ def build_parser():
                         "'1000:2000000,100:1000000' (equal wall-clock designs)")
     p.add_argument("--step-unroll", type=cli.positive_int, default=1,
                    help="time steps per iteration of the episode scan (speed only)")
+    p.add_argument("--max-run-seconds", type=cli.positive_float, default=None,
+                   help="stop (exit status 3) after a P's first chunk if its loop would take "
+                        "longer than this")
     p.add_argument("--analyse", default=None, help="only redo the report of this folder")
+    p.add_argument("--at-seconds", type=cli.positive_float, default=None,
+                   help="with --analyse: also the balancing counts at the last log point "
+                        "within this many seconds of each P's loop (wall_clock.csv)")
     return p
 
 
@@ -109,7 +115,10 @@ def run_pairs(pairs: int, evaluations: int, rules, variants, args) -> tuple[dict
     keep = ("variant_index", "run_index", "centre", "centre_return", "centre_final_qpos",
             "best_return", "best_params", "centre_curve", "mean_curve")
     out = {k: arrays[k] for k in keep}
-    out.update(algorithm=algo, rule=rule, pairs=np.full(len(algo), pairs))
+    n = len(algo)  # per run, so that the parts of several P concatenate
+    out.update(algorithm=algo, rule=rule, pairs=np.full(n, pairs),
+               evaluations_curve=np.tile(arrays["curve_evaluations"], (n, 1)),
+               elapsed_curve=np.tile(np.asarray(timing["chunk_end_s"]), (n, 1)))
     print(f"[many_pairs] P={pairs}: {len(groups)} groups, {timing['evaluations']} "
           f"evaluations per run, {timing['total_s']:.0f} s", flush=True)
     return out, timing
@@ -134,7 +143,7 @@ def main(argv=None):
     args = cli.parse_args(build_parser(), argv, defaults=dict(pairs=list(PAIRS)),
                           quick=dict(runs=2, evaluations=400, log_points=2, pairs=[1, 10]))
     if args.analyse is not None:
-        return report.report(args.analyse)
+        return report.report(args.analyse, at_seconds=args.at_seconds)
     rules = [r for r in args.rules.split(",") if r]
     bad = sorted(set(rules) - set(RULES))
     if bad:

@@ -46,6 +46,7 @@ def cell_rows(d, variants) -> list[dict]:
             "centre_other": int((lab == "other").sum()),
             "centre_return_mean": round(float(d["centre_return"][m].mean()), 1),
             "final_mean_sample_return": round(float(d["mean_curve"][m, -1].mean()), 1),
+            "centre_threshold": v["num_steps"] / 4,
         })
     return rows
 
@@ -86,15 +87,55 @@ def rule_verdicts(ver) -> dict:
     return out
 
 
-def report(folder) -> dict:
-    """Write the report files of ``folder``; returns the summary."""
+def curves(d, rows, timing) -> list[dict]:
+    """Per cell: evaluations, loop seconds and final centres balancing at every log point
+    (folders written before the per-run curve axes: evaluations from ``timing``, no
+    seconds)."""
+    out = []
+    for r in rows:
+        m = ((d["variant_index"] == r["variant_index"]) & (d["algorithm"] == r["algorithm"])
+             & (d["rule"] == r["rule"]) & (d["pairs"] == r["pairs"]))
+        bal = d["centre_curve"][m] >= r["centre_threshold"]
+        if "evaluations_curve" in d:
+            evals, secs = d["evaluations_curve"][m][0].tolist(), d["elapsed_curve"][m][0].tolist()
+        else:
+            total, points = timing[str(r["pairs"])]["evaluations"], bal.shape[1]
+            evals, secs = [total * (i + 1) // points for i in range(points)], None
+        out.append({k: r[k] for k in ("variant", "algorithm", "rule", "pairs", "runs")} | {
+            "evaluations": evals, "elapsed_s": secs, "centre_balancing": bal.sum(0).tolist()})
+    return out
+
+
+def balancing_within(curve_rows, seconds: float) -> list[dict]:
+    """Per cell: the balancing count at the last log point whose loop time is within
+    ``seconds`` (None where even the first log point took longer)."""
+    out = []
+    for c in curve_rows:
+        if c["elapsed_s"] is None:
+            continue
+        i = int(np.searchsorted(c["elapsed_s"], seconds, side="right")) - 1
+        out.append({k: c[k] for k in ("variant", "algorithm", "rule", "pairs", "runs")} | {
+            "seconds": seconds, "elapsed_s": c["elapsed_s"][i] if i >= 0 else None,
+            "evaluations": c["evaluations"][i] if i >= 0 else None,
+            "centre_balancing": c["centre_balancing"][i] if i >= 0 else None})
+    return out
+
+
+def report(folder, at_seconds: float | None = None) -> dict:
+    """Write the report files of ``folder`` (``wall_clock.csv`` too with ``at_seconds``);
+    returns the summary."""
     folder = Path(folder)
     d = dict(np.load(folder / "runs.npz"))
     meta = json.loads((folder / "meta.json").read_text())
     rows = cell_rows(d, meta["variants"])
     ver = verdicts(rows)
+    curve_rows = curves(d, rows, meta.get("timing") or {})
+    for r in rows:
+        del r["centre_threshold"]
     write_csv(folder / "cells.csv", rows)
-    summary = {"rules": rule_verdicts(ver), "cells": rows, "verdicts": ver,
+    if at_seconds is not None:
+        write_csv(folder / "wall_clock.csv", balancing_within(curve_rows, at_seconds))
+    summary = {"rules": rule_verdicts(ver), "cells": rows, "verdicts": ver, "curves": curve_rows,
                "timing": meta.get("timing"), "command": meta.get("command"),
                "machine": meta.get("machine"), "git_commit": meta.get("git_commit")}
     records.write_json(folder / "summary.json", summary)
@@ -129,11 +170,13 @@ def figure(path: Path, rows) -> None:
     for ax, (variant, algo) in zip(axes[0], panels):
         mine = [r for r in rows if r["variant"] == variant and r["algorithm"] == algo]
         one = [r for r in mine if r["pairs"] == 1]
-        for rule in rules:
+        for j, rule in enumerate(rules):  # markers and dashes keep equal lines visible
             pts = sorted(one + [r for r in mine if r["rule"] == rule and r["pairs"] > 1],
                          key=lambda r: r["pairs"])
             ax.plot([r["pairs"] for r in pts], [r["centre_balancing"] / r["runs"] for r in pts],
-                    marker="o", label=rule)
+                    marker="osD^v"[j % 5], markersize=9 - 1.5 * j, linestyle=("-", "--", ":",
+                                                                               "-.")[j % 4],
+                    label=rule)
         ax.set_xscale("log")
         ax.set_ylim(-0.05, 1.05)
         ax.set_xlabel("pairs per update (equal evaluations)")
