@@ -45,6 +45,8 @@ def build_parser():
                    help="pairs per update (default 1,10,100,1000)")
     p.add_argument("--rules", default=",".join(RULES),
                    help=f"comma list of pair rules (default all: {','.join(RULES)})")
+    p.add_argument("--algorithms", default="all",
+                   help="'all' or a comma list of pgpe, sys_mpgpe_k5, sys_mpgpe_k10")
     p.add_argument("--evaluations-at", default="",
                    help="per-P evaluation budgets overriding --evaluations, e.g. "
                         "'1000:2000000,100:1000000' (equal wall-clock designs)")
@@ -82,12 +84,18 @@ def budgets(args) -> dict[int, int]:
     return out
 
 
-def groups_for(pairs: int, rules, variants, runs: int, seed: int):
+def groups_for(pairs: int, rules, variants, runs: int, seed: int, algorithms="all"):
     """The (algorithm, rule) groups at ``pairs`` pairs with the map's keys; at one pair
     only ``mean`` (every rule is the same update there)."""
     from experiments.studies import fig7_map_run as run
 
     keep = {"pgpe" if n == "PGPE" else f"sys_mpgpe_k{k}" for n, k in ALGORITHMS}
+    if algorithms != "all":
+        wanted = set(algorithms.split(","))
+        if not wanted <= keep:
+            raise SystemExit(f"--algorithms: unknown {sorted(wanted - keep)}; allowed "
+                             f"{sorted(keep)}")
+        keep = wanted
     out = []
     for rule in (("mean",) if pairs == 1 else rules):
         gs = run.make_groups(variants, fig7_map.ALGORITHMS, strategy_for(pairs, rule), runs,
@@ -106,7 +114,7 @@ def run_pairs(pairs: int, evaluations: int, rules, variants, args) -> tuple[dict
         raise SystemExit(f"{evaluations} evaluations per run is less than one update of "
                          f"{pairs} pairs ({2 * pairs} evaluations)")
     sub = argparse_copy(args, evaluations=evaluations, log_points=min(args.log_points, updates))
-    groups = groups_for(pairs, rules, variants, args.runs, args.seed)
+    groups = groups_for(pairs, rules, variants, args.runs, args.seed, args.algorithms)
     t0 = time.perf_counter()
     arrays, timing = run.run_groups(groups, variants, sub)
     timing["total_s"] = time.perf_counter() - t0
