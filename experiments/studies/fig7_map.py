@@ -67,11 +67,7 @@ def build_parser():
     p.add_argument("--algorithms", default="all",
                    help="'all' or a comma list of pgpe, sys_mpgpe_k2, _k3, _k5, _k10 (the keys "
                         "stay those of the full design)")
-    p.add_argument("--step-unroll", type=cli.positive_int, default=1,
-                   help="time steps per iteration of the episode scan (speed only)")
-    p.add_argument("--max-run-seconds", type=cli.positive_float, default=None,
-                   help="stop (exit status 3) after the first chunk if the loop would take "
-                        "longer than this")
+    add_loop_options(p)
     p.add_argument("--analyse", type=Path, default=None,
                    help="only redo the report from this folder's runs.npz")
     p.add_argument("--combine", default=None,
@@ -80,6 +76,15 @@ def build_parser():
     p.add_argument("--fig8-grid", type=cli.nonnegative_int, default=256,
                    help="grid of the Fig. 8 slice (0: no slice)")
     return p
+
+
+def add_loop_options(p) -> None:
+    """``--step-unroll`` and ``--max-run-seconds`` of :mod:`fig7_map_run`'s compiled loop."""
+    p.add_argument("--step-unroll", type=cli.positive_int, default=1,
+                   help="time steps per iteration of the episode scan (speed only)")
+    p.add_argument("--max-run-seconds", type=cli.positive_float, default=None,
+                   help="stop (exit status 3) after a loop's first chunk if the loop would "
+                        "take longer than this")
 
 
 def select(spec: str) -> list[dict]:

@@ -50,11 +50,7 @@ def build_parser():
     p.add_argument("--evaluations-at", default="",
                    help="per-P evaluation budgets overriding --evaluations, e.g. "
                         "'1000:2000000,100:1000000' (equal wall-clock designs)")
-    p.add_argument("--step-unroll", type=cli.positive_int, default=1,
-                   help="time steps per iteration of the episode scan (speed only)")
-    p.add_argument("--max-run-seconds", type=cli.positive_float, default=None,
-                   help="stop (exit status 3) after a P's first chunk if its loop would take "
-                        "longer than this")
+    fig7_map.add_loop_options(p)  # one loop per P
     p.add_argument("--analyse", default=None, help="only redo the report of this folder")
     p.add_argument("--at-seconds", type=cli.positive_float, default=None,
                    help="with --analyse: also the balancing counts at the last log point "
