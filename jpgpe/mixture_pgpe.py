@@ -47,6 +47,9 @@ class MixtureHyperparams(NamedTuple):
       max_reward_decay: γ_m in [0, 1] of the running maximum used as m when ``max_reward``
         is NaN: m ← max(best reward of the batch, b + γ_m (m − b)); 1 (the default) keeps
         the best reward seen so far.
+      prune_below: π_ik below this after a step is set to 0 and its mass goes to the
+        survivors (each parameter's heaviest component always stays), in [0, 1); 0 (the
+        default) prunes nothing. See :func:`jpgpe.kernels.prune`.
     """
 
     lr_mu: Any
@@ -56,6 +59,7 @@ class MixtureHyperparams(NamedTuple):
     max_reward: Any
     min_factor: Any
     max_reward_decay: Any = 1.0
+    prune_below: Any = 0.0
 
 
 class MixtureState(NamedTuple):
@@ -125,7 +129,13 @@ class MixturePGPE(Strategy):
         author's code does (this keeps σ > 0 whenever α_σ < 1 with normalisation).
       optimizer: optax transformation for −ĝ (default: the paper's plain step,
         :func:`jpgpe.optimizers.paper_step`); see :mod:`jpgpe.optimizers`.
-      init_std: initial σ of every component (None: the near-uniform default).
+      init_std: initial σ of every component: None (the near-uniform default), a number,
+        or ``"interval"``: (high − low)/√12, the σ of the uniform distribution on the
+        interval (PGPE's initial σ), so that every component spans the whole interval.
+      prune_below: π below this is pruned into the survivors (see
+        :class:`MixtureHyperparams`; 0: never).
+      bounded_means: keep every component mean inside ``init_interval`` (clipped after
+        each step), for tasks whose search space is that box.
       min_std, min_weight: floors that keep σ > 0 and π > 0 in floating point.
       dtype: float dtype of the state.
     """
@@ -153,7 +163,9 @@ class MixturePGPE(Strategy):
         min_factor: float | None = None,
         sigma_positive_only: bool = True,
         optimizer: optax.GradientTransformation | None = None,
-        init_std: float | None = None,
+        init_std: float | str | None = None,
+        prune_below: float = 0.0,
+        bounded_means: bool = False,
         min_std: float = 1e-8,
         min_weight: float = 1e-6,
         dtype=None,
@@ -171,9 +183,8 @@ class MixturePGPE(Strategy):
         self.optimizer = _optimizer(optimizer)
         self.fused = kernels.use_fused(is_plain_step(self.optimizer), sampling == "symmetric",
                                        self.num_components, self.num_pairs)
-        if init_std is not None:
-            validation.positive("init_std", init_std)
-        self.init_std = init_std
+        self.init_std = _init_std(init_std, self.init_interval)
+        self.bounded_means = bool(bounded_means)
         self.min_std = float(validation.positive("min_std", min_std))
         self.min_weight = float(validation.in_unit_interval("min_weight", min_weight))
         if min_factor is None:
@@ -181,7 +192,7 @@ class MixturePGPE(Strategy):
         hp = MixtureHyperparams(
             lr_mu=lr_mu, lr_sigma=lr_sigma, lr_pi=lr_pi, baseline_decay=baseline_decay,
             max_reward=float("nan") if max_reward is None else max_reward, min_factor=min_factor,
-            max_reward_decay=max_reward_decay,
+            max_reward_decay=max_reward_decay, prune_below=prune_below,
         )
         self.check_hyperparams(hp)
         self._default_hyperparams = hp
@@ -195,6 +206,7 @@ class MixturePGPE(Strategy):
             raise ValueError(f"max_reward must be finite (or None/NaN for 'best seen'), got {hp.max_reward!r}")
         validation.as_numbers("min_factor", hp.min_factor)
         validation.in_unit_interval("max_reward_decay", hp.max_reward_decay, closed_right=True)
+        validation.in_unit_interval("prune_below", hp.prune_below)
 
     def _describe(self):
         draws = {"num_pairs": self.num_pairs} if self.sampling == "symmetric" else {
@@ -207,6 +219,7 @@ class MixturePGPE(Strategy):
             **draws,
             "normalize": self.normalize,
             **({} if self.baseline_update == "after" else {"baseline_update": "before"}),
+            **({"bounded_means": True} if self.bounded_means else {}),
         }
 
     def sample_axes(self) -> dict[str, int]:
@@ -277,10 +290,13 @@ class MixturePGPE(Strategy):
         best, m, baseline = self._reward_statistics(state, rewards, self.baseline_update)
         lr = {"means": hp.lr_mu, "stds": hp.lr_sigma, "weights": hp.lr_pi}
         floors = (self.min_std, self.min_weight)
+        limits = dict(prune_below=hp.prune_below,
+                      mean_bounds=self.init_interval if self.bounded_means else None)
         if self.sampling == "symmetric":
             per_pair = self._pair_gradients(ask_state, rewards, baseline, m, hp)
         if self.fused:
-            mixture = self._fused_update(state.mixture, ask_state, per_pair, lr, floors, ok)
+            mixture = self._fused_update(state.mixture, ask_state, per_pair, lr, floors, ok,
+                                         limits)
             opt_state = state.opt_state
         else:
             if self.sampling == "symmetric":
@@ -289,14 +305,16 @@ class MixturePGPE(Strategy):
             else:
                 grads = self._baseline_gradient(state.mixture, ask_state, rewards, baseline, m, hp)
             mixture, opt_state = kernels.dense_update(
-                self.optimizer, state.opt_state, state.mixture, grads, lr, *floors, ok)
+                self.optimizer, state.opt_state, state.mixture, grads, lr, *floors, ok,
+                **limits)
         fresh = self._next_state(state, mixture, opt_state, rewards, baseline, best,
                                  self.baseline_update)
         scalars = ("baseline", "best_reward", "num_updates")
         return fresh._replace(**kernels.tree_select(
             ok, {f: getattr(fresh, f) for f in scalars}, {f: getattr(state, f) for f in scalars}))
 
-    def _fused_update(self, mixture, ask: SymmetricAsk, per_pair: dict, lr, floors, ok):
+    def _fused_update(self, mixture, ask: SymmetricAsk, per_pair: dict, lr, floors, ok,
+                      limits: dict):
         """:func:`jpgpe.kernels.fused_update` on the one entry per parameter that moves."""
         if self.num_components == 1:  # every pair moves the one component
             entries, mask = kernels.as_groups(mixture), None
@@ -304,7 +322,7 @@ class MixturePGPE(Strategy):
         else:  # one pair
             entries, grads = kernels.as_groups(ask.chosen), per_pair
             mask = dist.component_mask(ask.components, self.num_components)[0]
-        return kernels.fused_update(mixture, entries, grads, mask, lr, *floors, ok)
+        return kernels.fused_update(mixture, entries, grads, mask, lr, *floors, ok, **limits)
 
     @staticmethod
     def _reward_statistics(state: MixtureState, rewards: Array, baseline_update: str = "after"):
@@ -406,6 +424,18 @@ def _responsibilities(sampling: str, responsibilities: str | None) -> str:
             "not symmetric about one mean (paper Sec. II-F); use sampling='baseline' for exact"
         )
     return responsibilities
+
+
+def _init_std(init_std, interval) -> float | None:
+    """The initial σ: None (the default), a positive number, or ``"interval"``."""
+    if isinstance(init_std, str):
+        if init_std != "interval":
+            raise ValueError(f"init_std must be None, a number > 0 or 'interval', got {init_std!r}")
+        low, high = interval
+        return (high - low) / 12**0.5
+    if init_std is not None:
+        validation.positive("init_std", init_std)
+    return init_std
 
 
 def _draw_counts(sampling: str, num_pairs, num_samples) -> tuple[int, int]:
