@@ -18,23 +18,23 @@ DEFAULTS = {
     "PGPE": (lambda: jpgpe.PGPE(3),
              "PGPE(num_params=3, init_interval=(-1.0, 1.0), num_components=1, "
              "sampling='symmetric', responsibilities='simplified', num_pairs=1, normalize=True)",
-             (0.2, 0.2, 1.0, 0.9, NAN, -1.0, 1.0), 2, 1),
+             (0.2, 0.2, 1.0, 0.9, NAN, -1.0, 1.0, 0.0), 2, 1),
     "PGPE-baseline": (lambda: jpgpe.PGPE(3, sampling="baseline"),
                       "PGPE(num_params=3, init_interval=(-1.0, 1.0), num_components=1, "
                       "sampling='baseline', responsibilities='exact', num_samples=1, "
-                      "normalize=True)", (0.2, 0.2, 1.0, 0.9, NAN, -1.0, 1.0), 1, 1),
+                      "normalize=True)", (0.2, 0.2, 1.0, 0.9, NAN, -1.0, 1.0, 0.0), 1, 1),
     "MPGPE": (lambda: jpgpe.MPGPE(3),
               "MPGPE(num_params=3, init_interval=(-1.0, 1.0), num_components=10, "
               "sampling='baseline', responsibilities='exact', num_samples=1, normalize=True)",
-              (0.2, 0.2, 0.1, 0.9, NAN, -1.0, 1.0), 1, 10),
+              (0.2, 0.2, 0.1, 0.9, NAN, -1.0, 1.0, 0.0), 1, 10),
     "SysMPGPE": (lambda: jpgpe.SysMPGPE(3),
                  "SysMPGPE(num_params=3, init_interval=(-1.0, 1.0), num_components=10, "
                  "sampling='symmetric', responsibilities='simplified', num_pairs=1, "
-                 "normalize=True)", (0.2, 0.2, 0.1, 0.9, NAN, -1.0, 1.0), 2, 10),
+                 "normalize=True)", (0.2, 0.2, 0.1, 0.9, NAN, -1.0, 1.0, 0.0), 2, 10),
     "MixturePGPE": (lambda: jpgpe.MixturePGPE(3),
                     "MixturePGPE(num_params=3, init_interval=(-1.0, 1.0), num_components=10, "
                     "sampling='symmetric', responsibilities='simplified', num_pairs=1, "
-                    "normalize=True)", (0.2, 0.2, 0.1, 0.9, NAN, -1.0, 1.0), 2, 10),
+                    "normalize=True)", (0.2, 0.2, 0.1, 0.9, NAN, -1.0, 1.0, 0.0), 2, 10),
     "ES": (lambda: jpgpe.ES(3),
            "ES(num_params=3, init_interval=(-1.0, 1.0), num_parents=15, num_offspring=100, "
            "recombination='none')",
@@ -67,11 +67,13 @@ def test_every_argument_reaches_the_strategy():
     s = jpgpe.MPGPE(4, (-3.0, 5.0), num_components=3, num_samples=5, lr_mu=0.3, lr_sigma=0.4,
                     lr_pi=0.05, baseline_decay=0.5, max_reward=2.0, min_factor=-0.25,
                     sigma_positive_only=False, normalize=True, init_std=0.7, min_std=1e-3,
-                    min_weight=1e-4, max_reward_decay=0.95, baseline_update="before")
+                    min_weight=1e-4, max_reward_decay=0.95, baseline_update="before",
+                    prune_below=0.2, bounded_means=True)
     assert (s.num_params, s.init_interval, s.num_components, s.num_samples) == (4, (-3.0, 5.0), 3, 5)
     assert s.population_size == 5 and s.responsibilities == "exact" and s.sampling == "baseline"
     assert (s.min_std, s.min_weight, s.sigma_positive_only, s.init_std) == (1e-3, 1e-4, False, 0.7)
-    assert tuple(s.default_hyperparams()) == (0.3, 0.4, 0.05, 0.5, 2.0, -0.25, 0.95)
+    assert tuple(s.default_hyperparams()) == (0.3, 0.4, 0.05, 0.5, 2.0, -0.25, 0.95, 0.2)
+    assert s.bounded_means and "bounded_means=True" in repr(s)
     assert s.baseline_update == "before" and "baseline_update='before'" in repr(s)
     state = s.init(jax.random.key(0))
     assert state.mixture.means.shape == (3, 4)

@@ -164,7 +164,8 @@ def batch_hyperparams(strategy, cells: list[Cell], runs: int, n: int):
                       baseline_decay=BASELINE_DECAY,
                       max_reward=known if c.normaliser == "known" else math.nan,
                       min_factor=FLOORS[c.floor],
-                      max_reward_decay=DECAY_M if c.normaliser == "decay" else 1.0)
+                      max_reward_decay=DECAY_M if c.normaliser == "decay" else 1.0,
+                      prune_below=0.0)  # not a factor: the library's default (never)
         for k in cols:
             cols[k] += [values[k]] * runs
     return type(strategy.default_hyperparams())(**{k: np.asarray(v) for k, v in cols.items()})
