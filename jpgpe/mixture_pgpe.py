@@ -18,7 +18,6 @@ module) and applies it with :mod:`jpgpe.kernels`: through an optax transformatio
 from __future__ import annotations
 
 import copy
-import math
 from typing import Any, NamedTuple
 
 import jax
@@ -28,10 +27,12 @@ import optax
 
 from . import distributions as dist
 from . import kernels
+from . import mixture_options as options
 from . import normalization as norm
 from . import validation
 from .distributions import Mixture
-from .optimizers import is_plain_step, paper_step
+from .mixture_options import PAIR_RULES, PI_STEPS, pi_step_size
+from .optimizers import is_plain_step
 from .strategy import Strategy
 
 Array = jax.Array
@@ -120,12 +121,12 @@ class MixturePGPE(Strategy):
         pair): ``"mean"`` (ĝ = the mean of the pairs' contributions, the default), ``"sum"``
         (their sum: every pair keeps the pull it has alone), ``"sqrt"`` (the sum / √pairs)
         or ``"sequential"`` (one one-pair update per pair, in order, from the evolving
-        state). See :data:`PAIR_RULES`.
+        state). See :data:`jpgpe.mixture_options.PAIR_RULES`.
       num_samples: samples per update (``sampling="baseline"``). 1 is the paper's protocol.
       lr_mu, lr_sigma, lr_pi: α_μ, α_σ, α_π.
       pi_step: ``"fixed"`` (α_π = ``lr_pi``) or ``"kl_matched"`` (α_π = 2 α_σ / √(K − 1),
         the step whose KL divergence per update equals the σ step's; ``lr_pi`` is then
-        unused); see :func:`pi_step_size`.
+        unused); see :func:`jpgpe.mixture_options.pi_step_size`.
       normalize: reward normalisation of Sec. II-G (Eq. 16, 17).
       max_reward: known maximum reward m (None: best reward seen so far).
       max_reward_decay: with ``max_reward=None``, m is a running maximum that decays
@@ -185,19 +186,19 @@ class MixturePGPE(Strategy):
         super().__init__(num_params, init_interval, dtype)
         self.num_components = validation.positive_int("num_components", num_components)
         self.sampling = validation.one_of("sampling", sampling, {"symmetric", "baseline"})
-        self.responsibilities = _responsibilities(sampling, responsibilities)
-        self.num_pairs, self.num_samples = _draw_counts(sampling, num_pairs, num_samples)
+        self.responsibilities = options.responsibilities(sampling, responsibilities)
+        self.num_pairs, self.num_samples = options.draw_counts(sampling, num_pairs, num_samples)
         self.population_size = 2 * self.num_pairs if sampling == "symmetric" else self.num_samples
-        self.pair_rule = _pair_rule(sampling, pair_rule)
+        self.pair_rule = options.pair_rule(sampling, pair_rule)
         self.normalize = bool(normalize)
         self.pi_step = validation.one_of("pi_step", pi_step, set(PI_STEPS))
         self.baseline_update = validation.one_of("baseline_update", baseline_update,
                                                  {"after", "before"})
         self.sigma_positive_only = bool(sigma_positive_only)
-        self.optimizer = _optimizer(optimizer)
+        self.optimizer = options.optimizer(optimizer)
         self.fused = kernels.use_fused(is_plain_step(self.optimizer), sampling == "symmetric",
                                        self.num_components, self.num_pairs)
-        self.init_std = _init_std(init_std, self.init_interval)
+        self.init_std = options.init_std(init_std, self.init_interval)
         self.bounded_means = bool(bounded_means)
         self.min_std = float(validation.positive("min_std", min_std))
         self.min_weight = float(validation.in_unit_interval("min_weight", min_weight))
@@ -465,87 +466,3 @@ class MixturePGPE(Strategy):
 
     def _spread_factor(self, factor):
         return jnp.where(factor > 0, factor, 0.0) if self.sigma_positive_only else factor
-
-
-#: the rules for α_π (:func:`pi_step_size`)
-PI_STEPS = ("fixed", "kl_matched")
-
-
-def pi_step_size(rule: str, hp: MixtureHyperparams, num_components: int):
-    """α_π under ``rule``: ``"fixed"``: ``hp.lr_pi``; ``"kl_matched"``: 2 α_σ / √(K − 1).
-
-    The KL-matched step: a π step Δπ = α_π f (e_k − π) (Eq. 15/16 after renormalising)
-    has KL ½ α_π² f² (K − 1) on average over the chosen k; the σ step of the same factor f
-    has KL 2 α_σ² f² (log σ moves by α_σ f (ε²/σ² − 1)). Equal KL gives this α_π.
-    docs/lab-notes/PI_STEP_PREREGISTRATION.md derives it.
-    """
-    if rule == "fixed" or num_components == 1:
-        return hp.lr_pi
-    return 2.0 * hp.lr_sigma / math.sqrt(num_components - 1)
-
-
-#: ``pair_rule`` -> the factor c(P) on the sum of P pairs' contributions (one place for the
-#: many-pair rule). "mean" is the paper's estimate averaged over pairs (Eq. 14-16); "sum"
-#: is the mean at P times the step sizes (each pair keeps its one-pair pull); "sqrt" lies
-#: between them. "sequential" sums too, but as P one-pair sub-steps
-#: (:meth:`MixturePGPE._sequential_tell`), so the factor is that of one pair.
-PAIR_RULES = {"mean": lambda p: 1.0 / p, "sum": lambda p: 1.0, "sqrt": lambda p: 1.0 / math.sqrt(p),
-              "sequential": lambda p: 1.0}
-
-
-def _pair_rule(sampling: str, pair_rule) -> str:
-    pair_rule = validation.one_of("pair_rule", pair_rule, set(PAIR_RULES))
-    if sampling != "symmetric" and pair_rule != "mean":
-        raise ValueError(f"pair_rule={pair_rule!r} applies to sampling='symmetric' (it says "
-                         "how pairs combine); baseline sampling averages its samples: use "
-                         "pair_rule='mean'")
-    return pair_rule
-
-
-def _responsibilities(sampling: str, responsibilities: str | None) -> str:
-    if responsibilities is None:
-        responsibilities = "simplified" if sampling == "symmetric" else "exact"
-    responsibilities = validation.one_of("responsibilities", responsibilities,
-                                         {"exact", "simplified"})
-    if sampling == "symmetric" and responsibilities == "exact":
-        raise ValueError(
-            "symmetric sampling needs responsibilities='simplified': the full mixture is "
-            "not symmetric about one mean (paper Sec. II-F); use sampling='baseline' for exact"
-        )
-    return responsibilities
-
-
-def _init_std(init_std, interval) -> float | None:
-    """The initial σ: None (the default), a positive number, or ``"interval"``."""
-    if isinstance(init_std, str):
-        if init_std != "interval":
-            raise ValueError(f"init_std must be None, a number > 0 or 'interval', got {init_std!r}")
-        low, high = interval
-        return (high - low) / 12**0.5
-    if init_std is not None:
-        validation.positive("init_std", init_std)
-    return init_std
-
-
-def _draw_counts(sampling: str, num_pairs, num_samples) -> tuple[int, int]:
-    """``(num_pairs, num_samples)``: the one that applies to ``sampling`` (default 1), 0 else."""
-    used, other = ("num_pairs", "num_samples") if sampling == "symmetric" else (
-        "num_samples", "num_pairs")
-    given = {"num_pairs": num_pairs, "num_samples": num_samples}
-    if given[other] is not None:
-        raise ValueError(
-            f"{other} does not apply to sampling={sampling!r}; use {used} "
-            f"(pairs for 'symmetric', single samples for 'baseline')")
-    count = validation.positive_int(used, 1 if given[used] is None else given[used])
-    return (count, 0) if sampling == "symmetric" else (0, count)
-
-
-def _optimizer(optimizer):
-    if optimizer is None:
-        return paper_step()
-    if not isinstance(optimizer, optax.GradientTransformation):
-        raise TypeError(
-            f"optimizer must be an optax.GradientTransformation (e.g. optax.adam(1.0)), "
-            f"got {type(optimizer).__name__}"
-        )
-    return optimizer
