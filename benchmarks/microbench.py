@@ -130,7 +130,7 @@ def take_components_as(form: str):
 def scatter_write(strategy):
     """A copy of ``strategy`` whose fused update writes the moving entries by a scatter
     (``.at[c, i].set``) instead of :func:`jpgpe.kernels.fused_update`'s masked select; the
-    step and the floors are :mod:`jpgpe.kernels`'."""
+    step and the floors are :mod:`jpgpe.kernels`'. Only for strategies without pruning."""
     import copy
 
     import jax.numpy as jnp
@@ -138,10 +138,11 @@ def scatter_write(strategy):
     from jpgpe import kernels
     from jpgpe.distributions import Mixture
 
-    def fused_update(mixture, ask, per_pair, lr, floors, ok):
+    def fused_update(mixture, ask, per_pair, lr, floors, ok, limits):
         entries = kernels.as_groups(ask.chosen)
-        new = kernels.tree_select(ok, kernels.floor(kernels.step(entries, per_pair, lr), *floors),
-                                  entries)
+        stepped = kernels.floor(kernels.step(entries, per_pair, lr), *floors,
+                                mean_bounds=limits["mean_bounds"])
+        new = kernels.tree_select(ok, stepped, entries)
         at = (ask.components[0], jnp.arange(mixture.means.shape[-1]))
         put = lambda leaf, k: leaf.at[at].set(new[k][0], unique_indices=True)  # noqa: E731
         weights = put(mixture.weights, "weights")
