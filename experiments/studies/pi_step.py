@@ -58,7 +58,7 @@ def rastrigin_arms(args, key, alphas, maximize: bool, task: str) -> list[dict]:
     threshold = ras.reach_threshold(n, maximize=maximize)
     rows = []
     for arm, ratio, rule in arms:
-        strategy = jpgpe.SysMPGPE(n, presets.RASTRIGIN_INTERVAL, pi_step=rule)
+        strategy = presets.FIGURES["fig5"].strategy("SysMPGPE", num_params=n, pi_step=rule)
         res = jpgpe.optimize(strategy, ras.rastrigin, key, num_evaluations=args.evaluations,
                              num_runs=per_run.size, maximize=maximize,
                              hyperparams=_arm_hyperparams(strategy, per_run, ratio),
