@@ -13,6 +13,8 @@ interleaved repeats:
                                               # write by masked select (jpgpe's) or scatter
     python -m benchmarks.microbench accumulate  # many pairs, K > 1: per-component sums of (P, n)
                                               # contributions (one-hot, sibling sums, scatter-add, einsum)
+    python -m benchmarks.microbench prune     # SyS-MPGPE step with jpgpe's π pruning (threshold 0,
+                                              # the default) vs the same step traced without it
     python -m benchmarks.microbench all
 
 Where a variant is jpgpe's own formulation it calls jpgpe (``choose_components``, the
@@ -175,6 +177,33 @@ def write_variants(updates):
     return out
 
 
+@contextlib.contextmanager
+def without_pruning():
+    """Trace with :func:`jpgpe.kernels.prune` replaced by the identity (only for timing)."""
+    from jpgpe import kernels
+
+    saved = kernels.prune
+    kernels.prune = lambda weights, threshold: weights
+    try:
+        yield
+    finally:
+        kernels.prune = saved
+
+
+def prune_variants(updates):
+    """Whole SyS-MPGPE paper-protocol steps at the default threshold 0, with the π pruning
+    of :func:`jpgpe.kernels.prune` traced in (jpgpe's) and left out."""
+    from jpgpe.tasks.rastrigin import rastrigin
+
+    runs = common.bare_runs(write_strategy(), rastrigin, updates)
+
+    def bypassed(keys, states):
+        with without_pruning():
+            return runs(states, keys)
+    return {"with prune (jpgpe)": lambda keys, states: runs(states, keys),
+            "prune left out": bypassed}
+
+
 def _onehot_sum(c, g):  # what the dense tell does: one (P, K, n) masked reduction
     import jax.numpy as jnp
 
@@ -220,7 +249,8 @@ def accumulate_variants(updates, pairs=10_000, n=2000):
 
 
 EXPERIMENTS = {"rng": rng_variants, "choice": choice_variants, "cos": cos_variants,
-               "write": write_variants, "accumulate": accumulate_variants}
+               "write": write_variants, "accumulate": accumulate_variants,
+               "prune": prune_variants}
 
 
 def main(argv=None):
@@ -238,8 +268,9 @@ def main(argv=None):
     keys = jax.random.split(jax.random.key(args.seed), RUNS)
     carries = {"rng": jnp.zeros(RUNS), "cos": jnp.zeros(RUNS),
                "choice": jnp.full((RUNS, K, N), 1.0 / K)}
-    if "write" in names:  # the strategy's initial states
-        carries["write"] = common.init_states(write_strategy(), jax.random.key(args.seed), RUNS)[0]
+    if {"write", "prune"} & set(names):  # the strategy's initial states
+        carries["write"] = carries["prune"] = common.init_states(
+            write_strategy(), jax.random.key(args.seed), RUNS)[0]
     print("#", common.describe_machine())
     results = {}
     for name in names:

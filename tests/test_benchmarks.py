@@ -69,6 +69,26 @@ def test_write_and_gather_variants_give_the_library_update():
     assert tuning.TAKE_COMPONENTS == forms  # restored
 
 
+def test_prune_bypass_changes_the_program_not_the_default_maths():
+    """microbench prune: at the default threshold 0 leaving pruning out gives the same
+    update; at a threshold that prunes, the bypass really removes it."""
+    from jpgpe import kernels
+
+    saved = kernels.prune
+    for threshold, same in ((0.0, True), (0.2, False)):
+        s = common.strategy("SysMPGPE", 12, rates="standard", prune_below=threshold)
+        states, keys = common.init_states(s, jax.random.key(2), 3)
+        want = jax.jit(common.bare_runs(s, rastrigin, 30))(states, keys)
+
+        def run(states, keys, s=s):
+            with microbench.without_pruning():
+                return common.bare_runs(s, rastrigin, 30)(states, keys)
+        got = jax.jit(run)(states, keys)
+        close = np.allclose(got.mixture.weights, want.mixture.weights, rtol=1e-5, atol=1e-6)
+        assert close == same, threshold
+    assert kernels.prune is saved  # restored
+
+
 def test_scan_and_chunk_loops_do_the_same_updates():
     """bench_paper_protocol times the bare loop and optimize's chunk on the same updates."""
     s = common.strategy("SysMPGPE", 6)
