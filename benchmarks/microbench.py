@@ -195,13 +195,16 @@ def prune_variants(updates):
     of :func:`jpgpe.kernels.prune` traced in (jpgpe's) and left out."""
     from jpgpe.tasks.rastrigin import rastrigin
 
-    runs = common.bare_runs(write_strategy(), rastrigin, updates)
+    def loop_of(context):  # a fresh loop each: lax.scan reuses the trace of a body it has seen
+        runs = common.bare_runs(write_strategy(), rastrigin, updates)
 
-    def bypassed(keys, states):
-        with without_pruning():
-            return runs(states, keys)
-    return {"with prune (jpgpe)": lambda keys, states: runs(states, keys),
-            "prune left out": bypassed}
+        def traced(keys, states):
+            with context():
+                return runs(states, keys)
+        return traced
+
+    return {"with prune (jpgpe)": loop_of(contextlib.nullcontext),
+            "prune left out": loop_of(without_pruning)}
 
 
 def _onehot_sum(c, g):  # what the dense tell does: one (P, K, n) masked reduction

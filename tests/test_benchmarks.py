@@ -87,6 +87,12 @@ def test_prune_bypass_changes_the_program_not_the_default_maths():
         close = np.allclose(got.mixture.weights, want.mixture.weights, rtol=1e-5, atol=1e-6)
         assert close == same, threshold
     assert kernels.prune is saved  # restored
+    variants = microbench.prune_variants(5)  # the benchmark's own two programs
+    states, keys = common.init_states(microbench.write_strategy(), jax.random.key(3), 2)
+    lowered = [jax.jit(f).lower(keys, states) for f in variants.values()]
+    assert lowered[0].as_text().count("reduce") > lowered[1].as_text().count("reduce")
+    with_prune, without = (lw.compile()(keys, states) for lw in lowered)
+    np.testing.assert_allclose(with_prune.mixture.weights, without.mixture.weights, rtol=1e-6)
 
 
 def test_scan_and_chunk_loops_do_the_same_updates():
