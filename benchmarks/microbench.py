@@ -13,8 +13,8 @@ interleaved repeats:
                                               # write by masked select (jpgpe's) or scatter
     python -m benchmarks.microbench accumulate  # many pairs, K > 1: per-component sums of (P, n)
                                               # contributions (one-hot, sibling sums, scatter-add, einsum)
-    python -m benchmarks.microbench prune     # SyS-MPGPE step with jpgpe's π pruning (threshold 0,
-                                              # the default) vs the same step traced without it
+    python -m benchmarks.microbench prune     # SyS-MPGPE step built with prune_below=0.0 (pruning
+                                              # compiled in) vs the default None (no pruning step)
     python -m benchmarks.microbench all
 
 Where a variant is jpgpe's own formulation it calls jpgpe (``choose_components``, the
@@ -111,9 +111,9 @@ def cos_variants(updates):
     return {name: _scan(piece_of(f), updates) for name, f in variants.items()}
 
 
-def write_strategy():
+def write_strategy(**kwargs):
     """The SyS-MPGPE of the ``write`` experiment: paper protocol, standard step sizes."""
-    return common.strategy("SysMPGPE", N, rates="standard")
+    return common.strategy("SysMPGPE", N, rates="standard", **kwargs)
 
 
 @contextlib.contextmanager
@@ -177,34 +177,17 @@ def write_variants(updates):
     return out
 
 
-@contextlib.contextmanager
-def without_pruning():
-    """Trace with :func:`jpgpe.kernels.prune` replaced by the identity (only for timing)."""
-    from jpgpe import kernels
-
-    saved = kernels.prune
-    kernels.prune = lambda weights, threshold: weights
-    try:
-        yield
-    finally:
-        kernels.prune = saved
-
-
 def prune_variants(updates):
-    """Whole SyS-MPGPE paper-protocol steps at the default threshold 0, with the π pruning
-    of :func:`jpgpe.kernels.prune` traced in (jpgpe's) and left out."""
+    """Whole SyS-MPGPE paper-protocol steps at threshold 0: built with ``prune_below=0.0``
+    (the pruning step compiled in, threshold traced) and with the default None (no step)."""
     from jpgpe.tasks.rastrigin import rastrigin
 
-    def loop_of(context):  # a fresh loop each: lax.scan reuses the trace of a body it has seen
-        runs = common.bare_runs(write_strategy(), rastrigin, updates)
+    def loop_of(prune_below):
+        runs = common.bare_runs(write_strategy(prune_below=prune_below), rastrigin, updates)
+        return lambda keys, states: runs(states, keys)
 
-        def traced(keys, states):
-            with context():
-                return runs(states, keys)
-        return traced
-
-    return {"with prune (jpgpe)": loop_of(contextlib.nullcontext),
-            "prune left out": loop_of(without_pruning)}
+    return {"prune_below=0.0 (compiled in)": loop_of(0.0),
+            "prune_below=None (the default)": loop_of(None)}
 
 
 def _onehot_sum(c, g):  # what the dense tell does: one (P, K, n) masked reduction

@@ -59,7 +59,10 @@ def prune(weights: Array, threshold) -> Array:
     """π_ik set to 0 where π_ik < ``threshold`` (π after the step, before renormalising),
     except each column's heaviest component, which always stays; the caller renormalises.
     A pruned component is never chosen again: its mass goes to the survivors. A threshold
-    of 0 changes nothing (π is floored at ``min_weight`` > 0 first)."""
+    of 0 changes nothing (π is floored at ``min_weight`` > 0 first); None leaves the step
+    out of the program."""
+    if threshold is None:
+        return weights
     keep = (weights >= threshold) | (weights == weights.max(-2, keepdims=True))
     return jnp.where(keep, weights, 0.0)
 
@@ -71,7 +74,7 @@ def use_fused(plain_step: bool, symmetric: bool, num_components: int, num_pairs:
 
 
 def dense_update(optimizer, opt_state, mixture: Mixture, grads: dict, lr: dict,
-                 min_std: float, min_weight: float, ok: Array, prune_below=0.0,
+                 min_std: float, min_weight: float, ok: Array, prune_below=None,
                  mean_bounds=None):
     """Step every entry by the optax transformation's output; returns ``(mixture, opt_state)``.
 
@@ -90,7 +93,7 @@ def dense_update(optimizer, opt_state, mixture: Mixture, grads: dict, lr: dict,
 
 
 def fused_update(mixture: Mixture, entries: dict, grads: dict, mask: Array | None, lr: dict,
-                 min_std: float, min_weight: float, ok: Array, prune_below=0.0,
+                 min_std: float, min_weight: float, ok: Array, prune_below=None,
                  mean_bounds=None) -> Mixture:
     """The plain step on the one moving entry per parameter, written into the mixture.
 
@@ -99,7 +102,7 @@ def fused_update(mixture: Mixture, entries: dict, grads: dict, mask: Array | Non
       grads: their reward-gradient estimates, ``(1, n)`` each.
       mask: ``(K, n)`` booleans marking the moving entries, or None when K = 1.
       ok: where false, the old mixture is returned.
-      prune_below: π below this is pruned (:func:`prune`).
+      prune_below: π below this is pruned (:func:`prune`); None: no pruning.
       mean_bounds: None, or ``(low, high)`` that the means are kept in (:func:`floor`).
     """
     new = floor(step(entries, grads, lr), min_std, min_weight, mean_bounds)

@@ -51,8 +51,9 @@ class MixtureHyperparams(NamedTuple):
         is NaN: m ← max(best reward of the batch, b + γ_m (m − b)); 1 (the default) keeps
         the best reward seen so far.
       prune_below: π_ik below this after a step is set to 0 and its mass goes to the
-        survivors (each parameter's heaviest component always stays), in [0, 1); 0 (the
-        default) prunes nothing. See :func:`jpgpe.kernels.prune`.
+        survivors (each parameter's heaviest component always stays), in [0, 1); 0 prunes
+        nothing. Used only by a strategy built with ``prune_below`` a number (see
+        :class:`MixturePGPE`); :func:`jpgpe.kernels.prune`.
     """
 
     lr_mu: Any
@@ -143,8 +144,10 @@ class MixturePGPE(Strategy):
       init_std: initial σ of every component: None (the near-uniform default), a number,
         or ``"interval"``: (high − low)/√12, the σ of the uniform distribution on the
         interval (PGPE's initial σ), so that every component spans the whole interval.
-      prune_below: π below this is pruned into the survivors (see
-        :class:`MixtureHyperparams`; 0: never).
+      prune_below: None (the default: no pruning step is compiled in, and per-run
+        values above 0 are refused) or a threshold in [0, 1): π below it is pruned into
+        the survivors after every step, the threshold traced per run (see
+        :class:`MixtureHyperparams`; 0 prunes nothing).
       bounded_means: keep every component mean inside ``init_interval`` (clipped after
         each step), for tasks whose search space is that box.
       min_std, min_weight: floors that keep σ > 0 and π > 0 in floating point.
@@ -177,7 +180,7 @@ class MixturePGPE(Strategy):
         sigma_positive_only: bool = True,
         optimizer: optax.GradientTransformation | None = None,
         init_std: float | str | None = None,
-        prune_below: float = 0.0,
+        prune_below: float | None = None,
         bounded_means: bool = False,
         min_std: float = 1e-8,
         min_weight: float = 1e-6,
@@ -200,6 +203,7 @@ class MixturePGPE(Strategy):
                                        self.num_components, self.num_pairs)
         self.init_std = options.init_std(init_std, self.init_interval)
         self.bounded_means = bool(bounded_means)
+        self.prunes = prune_below is not None
         self.min_std = float(validation.positive("min_std", min_std))
         self.min_weight = float(validation.in_unit_interval("min_weight", min_weight))
         if min_factor is None:
@@ -207,7 +211,8 @@ class MixturePGPE(Strategy):
         hp = MixtureHyperparams(
             lr_mu=lr_mu, lr_sigma=lr_sigma, lr_pi=lr_pi, baseline_decay=baseline_decay,
             max_reward=float("nan") if max_reward is None else max_reward, min_factor=min_factor,
-            max_reward_decay=max_reward_decay, prune_below=prune_below,
+            max_reward_decay=max_reward_decay,
+            prune_below=0.0 if prune_below is None else prune_below,
         )
         self.check_hyperparams(hp)
         self._default_hyperparams = hp
@@ -232,6 +237,11 @@ class MixturePGPE(Strategy):
         validation.as_numbers("min_factor", hp.min_factor)
         validation.in_unit_interval("max_reward_decay", hp.max_reward_decay, closed_right=True)
         validation.in_unit_interval("prune_below", hp.prune_below)
+        if not self.prunes and np.any(np.asarray(hp.prune_below) > 0):
+            raise ValueError(
+                f"prune_below > 0 (got {hp.prune_below!r}) needs a strategy that prunes: "
+                "build it with prune_below=<threshold in [0, 1)> (0 allowed; the threshold "
+                "is then traced per run); this one was built with prune_below=None")
 
     def _describe(self):
         draws = {"num_pairs": self.num_pairs} if self.sampling == "symmetric" else {
@@ -247,6 +257,7 @@ class MixturePGPE(Strategy):
             **({} if self.baseline_update == "after" else {"baseline_update": "before"}),
             **({} if self.pi_step == "fixed" else {"pi_step": self.pi_step}),
             **({"bounded_means": True} if self.bounded_means else {}),
+            **({"prunes": True} if self.prunes else {}),
         }
 
     def sample_axes(self) -> dict[str, int]:
@@ -320,7 +331,7 @@ class MixturePGPE(Strategy):
         lr = {"means": hp.lr_mu, "stds": hp.lr_sigma,
               "weights": pi_step_size(self.pi_step, hp, self.num_components)}
         floors = (self.min_std, self.min_weight)
-        limits = dict(prune_below=hp.prune_below,
+        limits = dict(prune_below=hp.prune_below if self.prunes else None,
                       mean_bounds=self.init_interval if self.bounded_means else None)
         if self.sampling == "symmetric":
             per_pair = self._pair_gradients(ask_state, rewards, baseline, m, hp)

@@ -69,30 +69,16 @@ def test_write_and_gather_variants_give_the_library_update():
     assert tuning.TAKE_COMPONENTS == forms  # restored
 
 
-def test_prune_bypass_changes_the_program_not_the_default_maths():
-    """microbench prune: at the default threshold 0 leaving pruning out gives the same
-    update; at a threshold that prunes, the bypass really removes it."""
-    from jpgpe import kernels
-
-    saved = kernels.prune
-    for threshold, same in ((0.0, True), (0.2, False)):
-        s = common.strategy("SysMPGPE", 12, rates="standard", prune_below=threshold)
-        states, keys = common.init_states(s, jax.random.key(2), 3)
-        want = jax.jit(common.bare_runs(s, rastrigin, 30))(states, keys)
-
-        def run(states, keys, s=s):
-            with microbench.without_pruning():
-                return common.bare_runs(s, rastrigin, 30)(states, keys)
-        got = jax.jit(run)(states, keys)
-        close = np.allclose(got.mixture.weights, want.mixture.weights, rtol=1e-5, atol=1e-6)
-        assert close == same, threshold
-    assert kernels.prune is saved  # restored
-    variants = microbench.prune_variants(5)  # the benchmark's own two programs
+def test_prune_variants_differ_in_program_not_in_maths():
+    """microbench prune: the strategy built with prune_below=0.0 has the pruning step (one
+    more reduction), the default has none, and at threshold 0 both give the same update."""
+    variants = microbench.prune_variants(5)
     states, keys = common.init_states(microbench.write_strategy(), jax.random.key(3), 2)
     lowered = [jax.jit(f).lower(keys, states) for f in variants.values()]
     assert lowered[0].as_text().count("reduce") > lowered[1].as_text().count("reduce")
     with_prune, without = (lw.compile()(keys, states) for lw in lowered)
-    np.testing.assert_allclose(with_prune.mixture.weights, without.mixture.weights, rtol=1e-6)
+    for a, b in zip(jax.tree.leaves(with_prune), jax.tree.leaves(without)):
+        np.testing.assert_array_equal(a, b)
 
 
 def test_scan_and_chunk_loops_do_the_same_updates():

@@ -88,15 +88,29 @@ def test_interval_init_std_is_the_uniform_distributions():
 
 def test_off_by_default_and_then_the_same_states():
     base = jpgpe.SysMPGPE(5, (-2.0, 2.0))
-    off = jpgpe.SysMPGPE(5, (-2.0, 2.0), prune_below=0.0, bounded_means=False, init_std=None)
+    off = jpgpe.SysMPGPE(5, (-2.0, 2.0), prune_below=None, bounded_means=False, init_std=None)
+    zero = jpgpe.SysMPGPE(5, (-2.0, 2.0), prune_below=0.0)  # the step compiled in, pruning nothing
     assert base.default_hyperparams().prune_below == 0.0 and not base.bounded_means
-    assert base.init_std is None and repr(base) == repr(off)
-    for x, y in zip(jax.tree.leaves(_one_update(base)[1]), jax.tree.leaves(_one_update(off)[1])):
-        np.testing.assert_array_equal(x, y)
+    assert not base.prunes and zero.prunes and zero.default_hyperparams().prune_below == 0.0
+    assert base.init_std is None and repr(base) == repr(off) != repr(zero)
+    for other in (off, zero):
+        for x, y in zip(jax.tree.leaves(_one_update(base)[1]),
+                        jax.tree.leaves(_one_update(other)[1])):
+            np.testing.assert_array_equal(x, y)
+
+
+def test_a_strategy_built_without_pruning_refuses_a_threshold():
+    s = jpgpe.SysMPGPE(3, (-1.0, 1.0), num_components=2)
+    hp = s.default_hyperparams()._replace(prune_below=np.asarray([0.0, 0.1]))
+    with pytest.raises(ValueError, match=r"^prune_below > 0 \(got array\(\[0. , 0.1\]\)\) needs "
+                                         r"a strategy that prunes: build it with prune_below="):
+        jpgpe.optimize(s, lambda x: -jnp.sum(x ** 2, -1), jax.random.key(0), num_evaluations=8,
+                       num_runs=2, hyperparams=hp, progress=False)
+    jpgpe.SysMPGPE(3, (-1.0, 1.0), num_components=2, prune_below=0.0).check_hyperparams(hp)
 
 
 def test_prune_below_is_traced_per_run():
-    s = jpgpe.SysMPGPE(6, (-2.0, 2.0), num_components=4)
+    s = jpgpe.SysMPGPE(6, (-2.0, 2.0), num_components=4, prune_below=0.0)
     start = s.init(jax.random.key(0))._replace(num_updates=jnp.asarray(3))
     start = start._replace(mixture=start.mixture._replace(
         weights=jnp.asarray([[0.1], [0.2], [0.3], [0.4]]) * jnp.ones((1, 6))))
