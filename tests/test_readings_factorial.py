@@ -123,3 +123,16 @@ def test_the_normaliser_levels_set_the_decay(normaliser, decay):
     np.testing.assert_allclose(hp.max_reward_decay, [decay] * 3)
     np.testing.assert_allclose(hp.lr_mu, [0.0125] * 3)
     assert np.all(np.isnan(hp.max_reward))
+
+
+
+def test_fewer_runs_are_the_first_registered_runs():
+    """A pilot at 10 runs per cell runs the registered runs 0-9: a cell's keys with 10 runs are
+    the first 10 of its keys with 100 (JAX's partitionable threefry split is a counter)."""
+    import jax
+
+    cells = rf.design()[:3]
+    ten = jax.random.key_data(rf.batch_keys(0, cells, 10))
+    hundred = jax.random.key_data(rf.batch_keys(0, cells, 100))
+    for j in range(len(cells)):
+        np.testing.assert_array_equal(ten[10 * j:10 * (j + 1)], hundred[100 * j:100 * j + 10])
