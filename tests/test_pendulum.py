@@ -327,7 +327,7 @@ def test_balancing_controller_beats_spinning(simulator):
         task = Pendulum(simulator=simulator, dtype=jnp.float64)
         t = task.num_steps
         rng = np.random.default_rng(7)
-        wb = np.array(BALANCING_W) * (1 + 1e-9 * rng.standard_normal((8, 3)))
+        wb = np.array(BALANCING_W) * (1 + 1e-9 * rng.standard_normal((32, 3)))
         r_bal = np.asarray(task.rollout(wb))
         r_spin = float(task.rollout(np.array([SPINNING_W]))[0])
         # spinning: many full turns, and only brief passes through the zone
@@ -337,9 +337,13 @@ def test_balancing_controller_beats_spinning(simulator):
         # balancing: a quarter of the episode or more in the zone, a long unbroken stay
         assert np.median(r_bal) > 0.25 * t, r_bal
         assert np.min(r_bal) > 2 * r_spin, (r_bal, r_spin)
-        rew = np.asarray(task.trajectory(wb[0])["reward"])
-        runs = np.diff(np.flatnonzero(np.diff(np.r_[0, rew, 0])))[::2]
-        assert runs.max() >= 200  # 2 s upright without a break
+        # 2 s upright without a break in a share of the copies: which copies hold that long
+        # is chaotic (it changes with the rounding of the arithmetic), the share is not
+        # (11-15 of 32 with XLA's CPU optimisations on or off, analytic or MJX)
+        rew = np.asarray(task.trajectories(wb)["reward"]) > 0
+        longest = [np.diff(np.flatnonzero(np.diff(np.r_[0, r, 0].astype(int))))[::2].max()
+                   for r in rew]
+        assert np.sum(np.array(longest) >= 200) >= 4, longest
 
 
 # --------------------------------------------------------------------------- speed options
