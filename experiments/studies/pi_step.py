@@ -86,29 +86,44 @@ def _row(task, cell, arm, values, reach, maximize, strategy, lr_pi) -> dict:
     return row
 
 
-def pendulum_arms(args, key) -> list[dict]:
-    """Paper and rule arms of the PyBrain pendulum at each K, in one call per K."""
+def pendulum_centres(args, key, arms: dict) -> dict:
+    """SyS-MPGPE on the PyBrain pendulum at each K: one ``optimize_together`` call per K,
+    every arm (name -> extra constructor arguments) with the same keys.
+
+    Returns ``{(K, arm): (strategy, final centres' returns (runs,))}``.
+    """
     import jax
     import jpgpe
     from jpgpe.tasks.pendulum import pybrain_pendulum
 
     task = pybrain_pendulum(simulator="analytic")
-    threshold = task.num_steps / 4
     rates = {k: PENDULUM[k] for k in ("lr_mu", "lr_sigma", "lr_pi")}
-    rows = []
+    out = {}
     for k in PENDULUM["components"]:
-        pair = [jpgpe.SysMPGPE(3, task.init_interval, num_components=k, pi_step=rule, **rates)
-                for rule in ("fixed", "kl_matched")]
+        group = [jpgpe.SysMPGPE(3, task.init_interval, num_components=k, **rates, **extra)
+                 for extra in arms.values()]
         results = jpgpe.optimize_together(
-            pair, task, [jax.random.fold_in(key, k)] * 2,
+            group, task, [jax.random.fold_in(key, k)] * len(group),
             num_evaluations=args.pendulum_evaluations, num_runs=args.pendulum_runs,
             num_log_points=args.log_points, progress=cli.progress_enabled(args))
-        for arm, strategy, res in zip(("paper", "rule"), pair, results):
-            centre = np.asarray(task.rollout(strategy.center(res.final_state)))
-            row = _row("pendulum", f"K={k}", arm, centre, None, True, strategy,
-                       rates["lr_pi"] if arm == "paper" else None)
-            row["successes"] = int((centre >= threshold).sum())
-            rows.append(row)
+        for arm, strategy, res in zip(arms, group, results):
+            out[k, arm] = strategy, np.asarray(task.rollout(strategy.center(res.final_state)))
+    return out
+
+
+def pendulum_arms(args, key) -> list[dict]:
+    """Paper and rule arms of the PyBrain pendulum at each K, in one call per K."""
+    from jpgpe.tasks.pendulum import pybrain_pendulum
+
+    threshold = pybrain_pendulum(simulator="analytic").num_steps / 4
+    centres = pendulum_centres(args, key, {"paper": dict(pi_step="fixed"),
+                                           "rule": dict(pi_step="kl_matched")})
+    rows = []
+    for (k, arm), (strategy, centre) in centres.items():
+        row = _row("pendulum", f"K={k}", arm, centre, None, True, strategy,
+                   PENDULUM["lr_pi"] if arm == "paper" else None)
+        row["successes"] = int((centre >= threshold).sum())
+        rows.append(row)
     return rows
 
 
