@@ -71,6 +71,9 @@ ES_POPULATIONS = ((6, 36), (15, 100), (30, 200), (60, 360), (150, 1000), (300, 2
                   (600, 3600))
 #: mixture components per parameter of MPGPE and SyS-MPGPE (all figures)
 NUM_COMPONENTS = 10
+#: the σ/π factor floor of the original author's mixture code, which the figures keep (the
+#: constructors' default is no floor: docs/lab-notes/DEFAULTS_PREREGISTRATION.md)
+PAPER_MIN_FACTOR = -1.0
 
 
 #: Fig. 6: α_μ = α_σ at 20 dimensions (halved per factor 10 of n)
@@ -97,10 +100,13 @@ def build(name: str, num_params: int, interval, *, num_pairs: int = 1, **kwargs)
     """A strategy in the paper's protocol: one pair (or one sample) per update, K = 10.
 
     ``kwargs`` go to the constructor (step sizes, ES population, ...); ``lr_pi`` is dropped
-    for PGPE, which has no mixture weights.
+    for PGPE, which has no mixture weights. The PGPE family's factor floor is the paper's
+    (:data:`PAPER_MIN_FACTOR`, with normalisation) unless ``min_factor`` is given.
     """
     name = algorithm_name(name)
     cls = ALGORITHMS[name]
+    if name != "ES" and kwargs.get("normalize", True):
+        kwargs.setdefault("min_factor", PAPER_MIN_FACTOR)
     if name == "PGPE":
         kwargs.pop("lr_pi", None)
         return cls(num_params, interval, num_pairs=num_pairs, **kwargs)

@@ -18,23 +18,23 @@ DEFAULTS = {
     "PGPE": (lambda: jpgpe.PGPE(3),
              "PGPE(num_params=3, init_interval=(-1.0, 1.0), num_components=1, "
              "sampling='symmetric', responsibilities='simplified', num_pairs=1, normalize=True)",
-             (0.2, 0.2, 1.0, 0.9, NAN, -1.0, 1.0, 0.0), 2, 1),
+             (0.2, 0.2, 1.0, 0.9, NAN, -math.inf, 1.0, 0.0), 2, 1),
     "PGPE-baseline": (lambda: jpgpe.PGPE(3, sampling="baseline"),
                       "PGPE(num_params=3, init_interval=(-1.0, 1.0), num_components=1, "
                       "sampling='baseline', responsibilities='exact', num_samples=1, "
-                      "normalize=True)", (0.2, 0.2, 1.0, 0.9, NAN, -1.0, 1.0, 0.0), 1, 1),
+                      "normalize=True)", (0.2, 0.2, 1.0, 0.9, NAN, -math.inf, 1.0, 0.0), 1, 1),
     "MPGPE": (lambda: jpgpe.MPGPE(3),
               "MPGPE(num_params=3, init_interval=(-1.0, 1.0), num_components=10, "
               "sampling='baseline', responsibilities='exact', num_samples=1, normalize=True)",
-              (0.2, 0.2, 0.1, 0.9, NAN, -1.0, 1.0, 0.0), 1, 10),
+              (0.2, 0.2, 0.1, 0.9, NAN, -math.inf, 1.0, 0.0), 1, 10),
     "SysMPGPE": (lambda: jpgpe.SysMPGPE(3),
                  "SysMPGPE(num_params=3, init_interval=(-1.0, 1.0), num_components=10, "
                  "sampling='symmetric', responsibilities='simplified', num_pairs=1, "
-                 "normalize=True)", (0.2, 0.2, 0.1, 0.9, NAN, -1.0, 1.0, 0.0), 2, 10),
+                 "normalize=True)", (0.2, 0.2, 0.1, 0.9, NAN, -math.inf, 1.0, 0.0), 2, 10),
     "MixturePGPE": (lambda: jpgpe.MixturePGPE(3),
                     "MixturePGPE(num_params=3, init_interval=(-1.0, 1.0), num_components=10, "
                     "sampling='symmetric', responsibilities='simplified', num_pairs=1, "
-                    "normalize=True)", (0.2, 0.2, 0.1, 0.9, NAN, -1.0, 1.0, 0.0), 2, 10),
+                    "normalize=True)", (0.2, 0.2, 0.1, 0.9, NAN, -math.inf, 1.0, 0.0), 2, 10),
     "ES": (lambda: jpgpe.ES(3),
            "ES(num_params=3, init_interval=(-1.0, 1.0), num_parents=15, num_offspring=100, "
            "recombination='none')",
@@ -198,3 +198,19 @@ def test_a_strategy_keeps_its_dtype(make):
             floats = [x for x in jax.tree.leaves((state, population, ask, new))
                       if np.issubdtype(x.dtype, np.floating)]
             assert {np.dtype(x.dtype) for x in floats} == {np.dtype(dtype)}, s
+
+
+@pytest.mark.parametrize("name", ["PGPE", "SysMPGPE", "MPGPE"])
+def test_the_paper_protocol_keeps_the_papers_factor_floor(name):
+    """The constructors' default has no floor; presets.build (every figure) keeps the
+    author's −1 unless asked otherwise, and no floor without normalisation."""
+    from jpgpe import presets
+
+    assert np.isneginf(presets.ALGORITHMS[name](3).default_hyperparams().min_factor)
+    paper = presets.build(name, 3, (-1.0, 1.0))
+    assert paper.default_hyperparams().min_factor == presets.PAPER_MIN_FACTOR == -1.0
+    assert presets.build(name, 3, (-1.0, 1.0), min_factor=-0.5).default_hyperparams().min_factor == -0.5
+    assert np.isneginf(presets.build(name, 3, (-1.0, 1.0), normalize=False)
+                       .default_hyperparams().min_factor)
+    fig = presets.FIGURES["fig2"].strategy(name, num_params=3)
+    assert fig.default_hyperparams().min_factor == -1.0

@@ -100,7 +100,8 @@ def pendulum_centres(args, key, arms: dict) -> dict:
     rates = {k: PENDULUM[k] for k in ("lr_mu", "lr_sigma", "lr_pi")}
     out = {}
     for k in PENDULUM["components"]:
-        group = [jpgpe.SysMPGPE(3, task.init_interval, num_components=k, **rates, **extra)
+        group = [jpgpe.SysMPGPE(3, task.init_interval, num_components=k,
+                                **{"min_factor": presets.PAPER_MIN_FACTOR, **rates, **extra})
                  for extra in arms.values()]
         results = jpgpe.optimize_together(
             group, task, [jax.random.fold_in(key, k)] * len(group),
