@@ -44,7 +44,7 @@ DEFAULTS = {
 
 
 @pytest.mark.parametrize("name", sorted(DEFAULTS))
-def test_defaults_are_the_papers(name):
+def test_the_constructors_defaults(name):
     make, text, hp, population, k = DEFAULTS[name]
     s = make()
     assert repr(s) == text
