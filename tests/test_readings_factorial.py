@@ -111,7 +111,8 @@ def test_one_tiny_batch(tmp_path):
     rf.write_cells(tmp_path, recs, info["curves"], info["evaluations"])
     back, finals = rf.load_cells(tmp_path)
     assert [r["index"] for r in back] == [c.index for c in cells] and set(finals) == set(info["curves"])
-    assert json.loads((tmp_path / "cells.json").read_text())["cells"][0]["algorithm"] == cells[0].algorithm
+    assert back[0]["algorithm"] == cells[0].algorithm and back[0]["floor"] == cells[0].floor
+    assert back == sorted(recs, key=lambda r: r["index"])  # the CSV round trip loses nothing
 
 
 @pytest.mark.parametrize("normaliser, decay", [("best", 1.0), ("decay", rf.DECAY_M)])
@@ -136,3 +137,13 @@ def test_fewer_runs_are_the_first_registered_runs():
     hundred = jax.random.key_data(rf.batch_keys(0, cells, 100))
     for j in range(len(cells)):
         np.testing.assert_array_equal(ten[10 * j:10 * (j + 1)], hundred[100 * j:100 * j + 10])
+
+
+def test_analysing_again_keeps_the_runs_wall_time(tmp_path):
+    import time
+
+    rf.main(["--time-budget", "1", "--first-batch-s", "5", "--out", str(tmp_path), "--no-progress"])
+    first = json.loads((tmp_path / "manifest.json").read_text())["wall_s"]
+    time.sleep(1.5)
+    rf.main(["--analyse", str(tmp_path)])
+    assert json.loads((tmp_path / "manifest.json").read_text())["wall_s"] == first

@@ -230,7 +230,8 @@ def write_manifest(out_dir: Path | str, meta: Mapping[str, Any], *, figure: str,
     """Write ``<out_dir>/manifest.json``: what made the folder, and the files it holds.
 
     Fields: figure, experiment, command, seed, git_commit, jpgpe_source_sha1, versions,
-    machine, date_utc (all from ``meta``, a :func:`metadata` record), wall_s (seconds since
+    machine, date_utc (all from ``meta``, a :func:`metadata` record), wall_s (``meta``'s own
+    ``wall_s`` if it has one, e.g. a folder analysed again later, else the seconds since
     ``meta`` was made) and files (name and size of every other file in the folder).
     """
     out_dir = Path(out_dir)
@@ -238,7 +239,8 @@ def write_manifest(out_dir: Path | str, meta: Mapping[str, Any], *, figure: str,
                 **{k: meta.get(k) for k in ("command", "seed", "git_commit",
                                             "jpgpe_source_sha1", "versions", "machine",
                                             "date_utc")},
-                "wall_s": elapsed(meta), "files": list_files(out_dir, exclude=(MANIFEST,))}
+                "wall_s": meta.get("wall_s", elapsed(meta)),
+                "files": list_files(out_dir, exclude=(MANIFEST,))}
     return write_json(out_dir / MANIFEST, manifest)
 
 

@@ -16,7 +16,7 @@ that share the static switches run as one vmapped ``jpgpe.optimize`` call (a *ba
 F, M and α given per run; batches run in the registered priority order under a time guard,
 and every batch's numbers are written as soon as it ends.
 
-Writes to ``--out`` (default ``results/readings_factorial/``): ``cells.csv`` / ``cells.json``
+Writes to ``--out`` (default ``results/readings_factorial/``): ``cells.csv``
 (every cell: final best median and quartiles, fraction reached, evaluations to reach, quality
 at 10⁴ ... 10⁵ evaluations), ``runs.npz`` (every run's final best and each cell's median
 quality curve), ``readings.csv`` (the 48 readings against the registered criteria),
@@ -29,6 +29,7 @@ quality curve), ``readings.csv`` (the 48 readings against the registered criteri
 """
 from __future__ import annotations
 
+import csv
 import dataclasses
 import itertools
 import json
@@ -374,7 +375,6 @@ def _write_csv(path: Path, rows: list[dict]) -> None:
 def write_cells(out: Path, recs: list[dict], curves: dict, evaluations) -> None:
     recs = sorted(recs, key=lambda r: r["index"])
     _write_csv(out / "cells.csv", recs)
-    records.write_json(out / "cells.json", {"cells": recs})
     idx = np.asarray(sorted(curves), np.int32)
     if idx.size:
         np.savez_compressed(out / "runs.npz", cell_index=idx,
@@ -383,8 +383,24 @@ def write_cells(out: Path, recs: list[dict], curves: dict, evaluations) -> None:
                             evaluations=np.asarray(evaluations, np.float64))
 
 
+#: the text columns of ``cells.csv`` (the rest are numbers, or empty for None)
+TEXT_COLUMNS = ("algorithm", "sigma_rule", "floor", "normaliser", "baseline", "init_sigma",
+                "alpha", "direction", "tier")
+
+
+def _cell_from_csv(row: dict) -> dict:
+    def number(v):
+        return None if v == "" else (int(v) if v.lstrip("-").isdigit() else float(v))
+
+    return {k: v if k in TEXT_COLUMNS else number(v) for k, v in row.items()}
+
+
 def load_cells(out: Path) -> tuple[list[dict], dict]:
-    recs = json.loads((out / "cells.json").read_text())["cells"]
+    """The cells a folder holds and their runs' final best (none if no batch ran)."""
+    if not (out / "cells.csv").exists():
+        return [], {}
+    with open(out / "cells.csv", newline="") as f:
+        recs = [_cell_from_csv(r) for r in csv.DictReader(f)]
     z = np.load(out / "runs.npz")
     return recs, {int(i): f for i, f in zip(z["cell_index"], z["final_f"])}
 
@@ -474,8 +490,9 @@ def main(argv=None) -> dict:
     if args.analyse is not None:
         recs, finals = load_cells(args.analyse)
         old = json.loads((args.analyse / "summary.json").read_text())
-        return finish(args.analyse, recs, finals, old["meta"]["args"]["dims"], old["meta"],
-                      old["timings"])
+        meta = old["meta"]  # the run's own wall time, not the time since it started
+        meta.setdefault("wall_s", old["timings"][-1]["elapsed_s"] if old["timings"] else None)
+        return finish(args.analyse, recs, finals, meta["args"]["dims"], meta, old["timings"])
     tiers = {t.strip() for t in args.tiers.split(",") if t.strip()}
     if not tiers <= {"A", "B", "C", "D"}:
         parser.error(f"--tiers must be a subset of A,B,C,D, got {args.tiers!r}")
@@ -512,6 +529,7 @@ def main(argv=None) -> dict:
         write_cells(args.out, recs, curves, evaluations)
         records.write_json(args.out / "summary.json", dict(meta=meta, timings=timings))
     finals = {i: c["final_f"] for i, c in curves.items()}
+    meta["wall_s"] = records.elapsed(meta)
     summary = finish(args.out, recs, finals, args.dims, meta, timings)
     print(json.dumps(summary["criteria_counts"]), flush=True)
     return summary
