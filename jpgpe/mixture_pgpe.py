@@ -136,9 +136,10 @@ class MixturePGPE(Strategy):
       baseline_update: ``"after"`` (the factors use the baseline of earlier batches, then
         it takes in this batch, as the author's code does) or ``"before"`` (it takes in this
         batch first, and the factors use the updated baseline).
-      min_factor: floor of the normalised σ/π factor; None (the default) or −inf: no
-        floor. −1 is the original author's mixture code and the paper's figures
-        (:data:`jpgpe.presets.PAPER_MIN_FACTOR`).
+      min_factor: floor of the normalised σ/π factor; −inf: no floor. None (the default):
+        no floor with symmetric sampling, −1 with baseline sampling and normalisation (its
+        one factor per sample also drives the μ step). −1 everywhere is the original
+        author's mixture code and the paper's figures (:data:`jpgpe.presets.PAPER_MIN_FACTOR`).
       sigma_positive_only: update σ only from samples whose factor is > 0, as the original
         author's code does (this keeps σ > 0 whenever α_σ < 1 with normalisation).
       optimizer: optax transformation for −ĝ (default: the paper's plain step,
@@ -208,8 +209,8 @@ class MixturePGPE(Strategy):
         self.prunes = prune_below is not None
         self.min_std = float(validation.positive("min_std", min_std))
         self.min_weight = float(validation.in_unit_interval("min_weight", min_weight))
-        if min_factor is None:
-            min_factor = -float("inf")
+        if min_factor is None:  # docs/lab-notes/DEFAULTS.md
+            min_factor = -1.0 if normalize and sampling == "baseline" else -float("inf")
         hp = MixtureHyperparams(
             lr_mu=lr_mu, lr_sigma=lr_sigma, lr_pi=lr_pi, baseline_decay=baseline_decay,
             max_reward=float("nan") if max_reward is None else max_reward, min_factor=min_factor,

@@ -22,11 +22,11 @@ DEFAULTS = {
     "PGPE-baseline": (lambda: jpgpe.PGPE(3, sampling="baseline"),
                       "PGPE(num_params=3, init_interval=(-1.0, 1.0), num_components=1, "
                       "sampling='baseline', responsibilities='exact', num_samples=1, "
-                      "normalize=True)", (0.2, 0.2, 1.0, 0.9, NAN, -math.inf, 1.0, 0.0), 1, 1),
+                      "normalize=True)", (0.2, 0.2, 1.0, 0.9, NAN, -1.0, 1.0, 0.0), 1, 1),
     "MPGPE": (lambda: jpgpe.MPGPE(3),
               "MPGPE(num_params=3, init_interval=(-1.0, 1.0), num_components=10, "
               "sampling='baseline', responsibilities='exact', num_samples=1, normalize=True)",
-              (0.2, 0.2, 0.1, 0.9, NAN, -math.inf, 1.0, 0.0), 1, 10),
+              (0.2, 0.2, 0.1, 0.9, NAN, -1.0, 1.0, 0.0), 1, 10),
     "SysMPGPE": (lambda: jpgpe.SysMPGPE(3),
                  "SysMPGPE(num_params=3, init_interval=(-1.0, 1.0), num_components=10, "
                  "sampling='symmetric', responsibilities='simplified', num_pairs=1, "
@@ -202,11 +202,16 @@ def test_a_strategy_keeps_its_dtype(make):
 
 @pytest.mark.parametrize("name", ["PGPE", "SysMPGPE", "MPGPE"])
 def test_the_paper_protocol_keeps_the_papers_factor_floor(name):
-    """The constructors' default has no floor; presets.build (every figure) keeps the
-    author's −1 unless asked otherwise, and no floor without normalisation."""
+    """The constructors' default has no floor with symmetric sampling (−1 with baseline
+    sampling); presets.build (every figure) keeps the author's −1 unless asked otherwise,
+    and no floor without normalisation."""
     from jpgpe import presets
 
-    assert np.isneginf(presets.ALGORITHMS[name](3).default_hyperparams().min_factor)
+    default = presets.ALGORITHMS[name](3).default_hyperparams().min_factor
+    assert default == (-1.0 if name == "MPGPE" else -math.inf)
+    assert jpgpe.PGPE(3, sampling="baseline").default_hyperparams().min_factor == -1.0
+    assert np.isneginf(jpgpe.PGPE(3, sampling="baseline", normalize=False)
+                       .default_hyperparams().min_factor)
     paper = presets.build(name, 3, (-1.0, 1.0))
     assert paper.default_hyperparams().min_factor == presets.PAPER_MIN_FACTOR == -1.0
     assert presets.build(name, 3, (-1.0, 1.0), min_factor=-0.5).default_hyperparams().min_factor == -0.5

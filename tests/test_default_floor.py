@@ -61,3 +61,10 @@ def test_quick_run_writes_everything(tmp_path):
     assert set(s["c"]["per_k"]) == {"K=5", "K=10"}
     assert {"arms.csv", "summary.json", "default_floor.png", "manifest.json"} <= {
         p.name for p in tmp_path.iterdir()}
+
+
+def test_sphere_check_runs_every_arm(tmp_path):
+    s = df.main(["--sphere", "--quick", "--no-progress", "--out", str(tmp_path)])
+    assert [(r["strategy"], r["floor"]) for r in s["sphere"]] == [
+        (label, f) for label, _, _ in df.SPHERE_ARMS for f in ("-1", "none")]
+    assert all(r["median_gap"] >= 0 for r in s["sphere"]) and (tmp_path / "sphere.json").exists()

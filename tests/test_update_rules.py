@@ -2,8 +2,8 @@
 
 Every case runs in float64 with a negative σ/π factor, for each value of the two switches
 that act on it: ``sigma_positive_only`` (σ moved only by samples with a positive factor) and
-``min_factor`` (the floor of the factor: none, i.e. −∞, by default, the paper's −1, or a
-value in between). The
+``min_factor`` (the floor of the factor: by default none, i.e. −∞, with symmetric sampling
+and −1 with baseline sampling; the paper's −1; or a value in between). The
 paths covered are the fused kernel (symmetric, K = 1 or one pair), the dense kernel
 (symmetric with several pairs, or a non-default optax step) and baseline sampling (K = 1
 and MPGPE's exact responsibilities). The reference below is written from
@@ -25,7 +25,8 @@ from jpgpe import normalization as norm
 from jpgpe.distributions import Mixture
 from jpgpe.mixture_pgpe import BaselineAsk, SymmetricAsk
 
-FLOORS = {"default": None, "paper": -1.0, "half": -0.5}  # the default: no floor (−∞)
+FLOORS = {"default": None, "paper": -1.0, "none": -math.inf, "half": -0.5}  # default: −∞
+# with symmetric sampling, −1 with baseline sampling
 
 
 def x64():
@@ -142,9 +143,10 @@ def floor_value(strategy_default, name):
 #   μ' = μ + 0.2 · 0.125 · ε = (0.5125, −0.925) in every case;
 #   σ' = σ − 0.2 · f_used · (−0.75, 2.5)   (f_used = 0 when sigma_positive_only):
 PGPE_SIGMA = {
-    (True, "default"): [1.0, 2.0], (True, "paper"): [1.0, 2.0], (True, "half"): [1.0, 2.0],
+    **{(True, name): [1.0, 2.0] for name in FLOORS},
     (False, "paper"): [1.15, 1.5],      # f floored at −1
-    (False, "default"): [1.45, 0.5],    # f = −3
+    (False, "default"): [1.45, 0.5],    # f = −3 (symmetric sampling: no floor)
+    (False, "none"): [1.45, 0.5],
     (False, "half"): [1.075, 1.75],     # f floored at −0.5
 }
 
@@ -176,8 +178,8 @@ def test_pgpe_symmetric_update_by_hand(positive_only, dense):
 #   μ₁' = 1 + 0.2 · 0.125 · 0.5 = 1.0125;  σ₁' = 1 + 0.2 · f_used · 0.75;
 #   π₁ = 0.5 + 0.1 · f_floored, then both renormalised; component 0 keeps μ and σ.
 SYS_SIGMA = {(True, n): 1.0 for n in FLOORS} | {
-    (False, "paper"): 1.15, (False, "default"): 1.45, (False, "half"): 1.075}
-SYS_PI1 = {"paper": 0.4, "default": 0.2, "half": 0.45}   # before renormalisation
+    (False, "paper"): 1.15, (False, "default"): 1.45, (False, "none"): 1.45, (False, "half"): 1.075}
+SYS_PI1 = {"paper": 0.4, "default": 0.2, "none": 0.2, "half": 0.45}   # before renormalisation
 
 
 @pytest.mark.parametrize("positive_only", [True, False])
@@ -210,9 +212,9 @@ def test_sys_mpgpe_update_by_hand(positive_only, num_pairs):
 # Baseline sampling floors the one factor f, which the μ step uses as well:
 #   μ' = μ + 0.2 · f_floored · 0.5 · (θ − μ) = μ + 0.1 · f_floored · (1, −1);
 #   σ' = 2 + 0.2 · f_used · 0.5 · ((θ − μ)² − σ²)/σ = 2 − 0.15 · f_used.
-MPGPE_MU1 = {"paper": 1.1, "default": 1.3, "half": 1.05}
+MPGPE_MU1 = {"paper": 1.1, "default": 1.1, "none": 1.3, "half": 1.05}  # default: −1 (baseline)
 MPGPE_SIGMA = {(True, n): 2.0 for n in FLOORS} | {
-    (False, "paper"): 2.15, (False, "default"): 2.45, (False, "half"): 2.075}
+    (False, "paper"): 2.15, (False, "default"): 2.15, (False, "none"): 2.45, (False, "half"): 2.075}
 
 
 @pytest.mark.parametrize("positive_only", [True, False])
@@ -281,7 +283,7 @@ def test_update_equals_the_reference(case, switches):
         w = rng.uniform(0.1, 1.0, (K, n))
         mix = (w / w.sum(0), rng.normal(0.0, 1.0, (K, n)), rng.uniform(0.3, 1.5, (K, n)))
         ask_fn, tell = jax.jit(s.ask), jax.jit(s.tell)
-        default_floor = -math.inf
+        default_floor = -1.0 if normalize and not symmetric else -math.inf
         rows = s.num_pairs if symmetric else s.num_samples
         for trial, name in enumerate(FLOORS):
             state = state_with(s, mix, baseline=-1.0, best=0.3, num_updates=7,
@@ -290,8 +292,8 @@ def test_update_equals_the_reference(case, switches):
             # m = 0.3 (or the known 0.5) and b = -1: a reward of -5 gives a factor below -1
             # (-2.6 normalised, -4 not), -1.3 one in (-1, 0) (-0.2 and -0.3)
             r = rng.uniform(-6.0, 0.2, s.population_size)
-            r[0] = (-5.0, -1.3, -5.0)[trial]
-            r[min(1, rows - 1)] = (-1.3, -5.0, -1.3)[trial] if rows > 1 else r[0]
+            r[0] = (-5.0, -1.3, -5.0, -5.0)[trial]
+            r[min(1, rows - 1)] = (-1.3, -5.0, -1.3, -1.3)[trial] if rows > 1 else r[0]
             if symmetric:
                 k = min(2, rows)
                 r[rows:rows + k] = r[:k]  # the first pairs' mean is that value

@@ -41,7 +41,38 @@ def build_parser():
                         evaluations=pi_step.PENDULUM["evaluations"], log_points=100)
     p.add_argument("--pilot", type=Path, default=Path("results/readings_factorial_pilot_r10"),
                    help="the readings factorial's folder for checks (a) and (b)")
+    p.add_argument("--sphere", action="store_true",
+                   help="run only the post-hoc (not registered) 4-D sphere check by sampling "
+                        "scheme and write sphere.json")
     return p
+
+
+#: the post-hoc check: (label, strategy name, constructor arguments)
+SPHERE_ARMS = (("MPGPE", "MPGPE", dict(num_components=3)),
+               ("SyS-MPGPE", "SysMPGPE", dict(num_components=3)),
+               ("PGPE", "PGPE", {}), ("PGPE baseline", "PGPE", dict(sampling="baseline")))
+
+
+def sphere_check(runs: int = 20, evaluations: int = 4000) -> list[dict]:
+    """Post-hoc, not registered: minimise (x + 1)² + 3 in 4-D from (−3, 3), α = 0.2, each
+    strategy with the floor at −1 and at −∞; the gap of the best value to the minimum."""
+    import jax
+    import jpgpe
+
+    def sphere(x):
+        return ((x + 1.0) ** 2).sum(-1) + 3.0
+
+    rows = []
+    for label, name, kwargs in SPHERE_ARMS:
+        for floor in (-1.0, -math.inf):
+            s = jpgpe.STRATEGIES[name](4, (-3.0, 3.0), min_factor=floor, **kwargs)
+            res = jpgpe.optimize(s, sphere, jax.random.key(1), num_evaluations=evaluations,
+                                 num_runs=runs, maximize=False, num_log_points=5, progress=False)
+            gap = np.asarray(res.best_reward, np.float64) - 3.0
+            rows.append(dict(strategy=label, floor="-1" if floor == -1.0 else "none", runs=runs,
+                             median_gap=float(np.median(gap)),
+                             max_gap=float(gap.max())))
+    return rows
 
 
 def _pilot_cells(folder: Path) -> dict:
@@ -118,6 +149,11 @@ def main(argv=None) -> dict:
     parser = build_parser()
     args = cli.parse_args(parser, argv, quick=dict(runs=2, evaluations=400, log_points=4))
     args.pendulum_runs, args.pendulum_evaluations = args.runs, args.evaluations
+    if args.sphere:
+        rows = sphere_check(runs=2 if args.quick else 20)
+        tables.print_table(rows, title="default_floor: 4-D sphere (post-hoc)")
+        records.write_json(args.out / "sphere.json", dict(rows=rows, meta=records.metadata(args)))
+        return {"sphere": rows}
     import jax
 
     meta = records.metadata(args, registration="docs/lab-notes/DEFAULTS_PREREGISTRATION.md")
