@@ -72,7 +72,7 @@ ES_POPULATIONS = ((6, 36), (15, 100), (30, 200), (60, 360), (150, 1000), (300, 2
 #: mixture components per parameter of MPGPE and SyS-MPGPE (all figures)
 NUM_COMPONENTS = 10
 #: the σ/π factor floor of the original author's mixture code, which the figures keep (the
-#: constructors' default is no floor: docs/lab-notes/DEFAULTS_PREREGISTRATION.md)
+#: constructors' default: no floor with symmetric sampling, docs/lab-notes/DEFAULTS.md)
 PAPER_MIN_FACTOR = -1.0
 
 

@@ -13,7 +13,7 @@ to adopt no floor as the default:
 Writes ``arms.csv``, ``summary.json`` (every number and each check's verdict),
 ``default_floor.png`` and ``manifest.json`` to ``--out`` (default ``results/default_floor``).
 
-    python -m experiments.studies.default_floor          # the registered check (CPU: ~15 min)
+    python -m experiments.studies.default_floor          # the registered check (CPU: ~5 min)
     python -m experiments.studies.default_floor --quick
 """
 from __future__ import annotations
@@ -113,9 +113,7 @@ def check_rastrigin(cells: dict) -> tuple[dict, dict]:
 
 def check_pendulum(args, key) -> tuple[list[dict], dict]:
     """Check (c): both arms at each K, and the one-sided Fisher test that −1 balances more."""
-    from jpgpe.tasks.pendulum import pybrain_pendulum
-
-    threshold = pybrain_pendulum(simulator="analytic").num_steps / 4
+    threshold = pi_step.balance_threshold()
     centres = pi_step.pendulum_centres(args, key, ARMS)
     rows = [dict(K=k, arm=arm, runs=int(c.size), balancing=int((c >= threshold).sum()),
                  mean_return=float(c.mean()), sd_return=float(c.std()))

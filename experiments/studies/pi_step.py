@@ -86,6 +86,13 @@ def _row(task, cell, arm, values, reach, maximize, strategy, lr_pi) -> dict:
     return row
 
 
+def balance_threshold() -> float:
+    """The PyBrain pendulum's return at which a final centre balances."""
+    from jpgpe.tasks.pendulum import pybrain_pendulum
+
+    return presets.BALANCE_FRACTION * pybrain_pendulum(simulator="analytic").num_steps
+
+
 def pendulum_centres(args, key, arms: dict) -> dict:
     """SyS-MPGPE on the PyBrain pendulum at each K: one ``optimize_together`` call per K,
     every arm (name -> extra constructor arguments) with the same keys.
@@ -114,9 +121,7 @@ def pendulum_centres(args, key, arms: dict) -> dict:
 
 def pendulum_arms(args, key) -> list[dict]:
     """Paper and rule arms of the PyBrain pendulum at each K, in one call per K."""
-    from jpgpe.tasks.pendulum import pybrain_pendulum
-
-    threshold = pybrain_pendulum(simulator="analytic").num_steps / 4
+    threshold = balance_threshold()
     centres = pendulum_centres(args, key, {"paper": dict(pi_step="fixed"),
                                            "rule": dict(pi_step="kl_matched")})
     rows = []
