@@ -136,3 +136,48 @@ def test_fig7_map_keys_do_not_depend_on_the_selection():
                                    keep={"sys_mpgpe_k5"})
     np.testing.assert_array_equal(jax.random.key_data(one[0].keys),
                                   jax.random.key_data(every[3].keys[:2]))
+
+
+def test_fig7_map_later_runs_have_the_registered_keys():
+    """``first_run`` selects runs first_run.. of each cell with the keys a larger run has."""
+    import jax
+
+    from experiments.studies import fig7_map, fig7_map_run
+
+    v = fig7_map.select("0,14")
+    every = fig7_map_run.make_groups(v, fig7_map.ALGORITHMS, lambda *a: None, 3, 0)
+    later = fig7_map_run.make_groups(v, fig7_map.ALGORITHMS, lambda *a: None, 2, 0,
+                                     first_run=1)
+    for e, g in zip(every, later):
+        np.testing.assert_array_equal(g.run_index, [1, 2, 1, 2])
+        np.testing.assert_array_equal(jax.random.key_data(g.keys),
+                                      jax.random.key_data(e.keys[np.array([1, 2, 4, 5])]))
+
+
+def test_fig7_map_merge_of_split_runs_is_the_whole_run(tmp_path):
+    """Runs 0 and 1 run apart (``--first-run``) and merged give the 2-run map's arrays and
+    counts; merging a folder with itself is refused."""
+    import json
+
+    import pytest
+
+    from experiments.studies import fig7_map
+
+    common = ["--quick", "--variants", "pybrain", "--algorithms", "pgpe,sys_mpgpe_k2",
+              "--fig8-grid", "0", "--no-progress"]
+    for name, extra in (("whole", ["--runs", "2"]), ("first", ["--runs", "1"]),
+                        ("second", ["--runs", "1", "--first-run", "1"])):
+        fig7_map.main(common + extra + ["--out", str(tmp_path / name)])
+    merged = fig7_map.main(["--merge", f"{tmp_path / 'first'},{tmp_path / 'second'}",
+                            "--out", str(tmp_path / "merged")])
+    whole = json.loads((tmp_path / "whole" / "summary.json").read_text())
+    assert merged["cells"] == whole["cells"] and merged["cells"][0]["runs"] == 2
+    a = np.load(tmp_path / "whole" / "runs.npz")
+    parts = [np.load(tmp_path / n / "runs.npz") for n in ("first", "second")]
+    order = np.lexsort((np.concatenate([p["run_index"] for p in parts]),
+                        np.concatenate([p["group"] for p in parts])))
+    for key in ("centre", "centre_return", "best_return", "centre_curve"):
+        np.testing.assert_array_equal(np.concatenate([p[key] for p in parts])[order], a[key])
+    with pytest.raises(ValueError, match="more than once"):
+        fig7_map.main(["--merge", f"{tmp_path / 'first'},{tmp_path / 'first'}",
+                       "--out", str(tmp_path / "twice")])

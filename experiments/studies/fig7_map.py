@@ -17,6 +17,8 @@ variant), ``manifest.json``.
     python -m experiments.studies.fig7_map --variants pybrain --runs 10   # the CPU row
     python -m experiments.studies.fig7_map                                 # the whole map
     python -m experiments.studies.fig7_map --analyse results/fig7_map      # redo the report
+    python -m experiments.studies.fig7_map --variants 0,2 --first-run 10 --runs 20  # runs 10-29
+    python -m experiments.studies.fig7_map --merge DIR_0_9,DIR_10_29 --out DIR    # 30 runs
     python -m experiments.studies.fig7_map --quick
 """
 from __future__ import annotations
@@ -67,12 +69,18 @@ def build_parser():
     p.add_argument("--algorithms", default="all",
                    help="'all' or a comma list of pgpe, sys_mpgpe_k2, _k3, _k5, _k10 (the keys "
                         "stay those of the full design)")
+    p.add_argument("--first-run", type=cli.nonnegative_int, default=0,
+                   help="index of the first run of each cell: --first-run 10 --runs 20 runs "
+                        "the registered runs 10-29 (their keys do not depend on --runs)")
     add_loop_options(p)
     p.add_argument("--analyse", type=Path, default=None,
                    help="only redo the report from this folder's runs.npz")
     p.add_argument("--combine", default=None,
                    help="only write one map (cells.csv, map.png, summary.json) to --out from "
                         "this comma list of result folders")
+    p.add_argument("--merge", default=None,
+                   help="only report, in --out, the runs of this comma list of result folders "
+                        "together (e.g. runs 0-9 and 10-29 of the same variants)")
     p.add_argument("--fig8-grid", type=cli.nonnegative_int, default=256,
                    help="grid of the Fig. 8 slice (0: no slice)")
     return p
@@ -111,6 +119,8 @@ def main(argv=None):
                           quick=dict(runs=2, evaluations=400, log_points=4, fig8_grid=16))
     if args.combine is not None:
         return report.combine(args.combine.split(","), args.out)
+    if args.merge is not None:
+        return report.merge(args.merge.split(","), args.out)
     if args.analyse is not None:
         return report.report(args.analyse, fig8_grid=args.fig8_grid)
     from experiments.studies import fig7_map_run as run

@@ -95,11 +95,53 @@ def totals(ver, variants) -> dict:
                 x["contrast"] for x in ver if x["variant"] == n)]}
 
 
+def merged_runs(folders) -> tuple[dict, dict]:
+    """The ``runs.npz`` arrays of ``folders`` concatenated, and a meta with every folder's
+    variants (in design order) and ``merged_from``. The folders must share the groups and
+    curve points, describe a variant alike, and hold no (group, variant, run) twice."""
+    parts = [dict(np.load(Path(f) / "runs.npz")) for f in folders]
+    metas = [json.loads((Path(f) / "meta.json").read_text()) for f in folders]
+    variants = {}
+    for f, d, m in zip(folders, parts, metas):
+        if set(d) != set(parts[0]) or not np.array_equal(d["curve_evaluations"],
+                                                         parts[0]["curve_evaluations"]):
+            raise ValueError(f"{f} does not hold the groups and curve points of {folders[0]}: "
+                             "only runs of one design can be merged")
+        for v in m["variants"]:
+            if variants.setdefault(v["index"], v) != v:
+                raise ValueError(f"{f} describes variant {v['index']} unlike an earlier folder")
+    d = {k: (parts[0][k] if k == "curve_evaluations" else
+             np.concatenate([p[k] for p in parts])) for k in parts[0]}
+    ids = list(zip(d["group"], d["variant_index"], d["run_index"]))
+    if len(set(ids)) != len(ids):
+        raise ValueError(f"{', '.join(map(str, folders))} hold some (algorithm, variant, run) "
+                         "more than once: merge folders of disjoint runs")
+    meta = dict(metas[0], variants=[variants[i] for i in sorted(variants)],
+                merged_from=[str(f) for f in folders],
+                timing=[m.get("timing") for m in metas], command=[m.get("command") for m in metas],
+                git_commit=[m.get("git_commit") for m in metas])
+    return d, meta
+
+
+def merge(folders, out: Path, fig8_grid: int = 0) -> dict:
+    """The report (:func:`report_arrays`) of several folders' runs together, in ``out``."""
+    d, meta = merged_runs(folders)
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    records.write_json(out / "meta.json", meta)
+    return report_arrays(out, d, meta, fig8_grid)
+
+
 def report(folder: Path, fig8_grid: int = 256) -> dict:
     """Write the report files of ``folder``; returns the summary."""
     folder = Path(folder)
     d = dict(np.load(folder / "runs.npz"))
     meta = json.loads((folder / "meta.json").read_text())
+    return report_arrays(folder, d, meta, fig8_grid)
+
+
+def report_arrays(folder: Path, d: dict, meta: dict, fig8_grid: int) -> dict:
+    """Write ``cells.csv``, ``summary.json`` and the figures of the runs ``d`` to ``folder``."""
     variants = meta["variants"]
     rows = cell_rows(d, variants)
     ver = verdicts(rows)

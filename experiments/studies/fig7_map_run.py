@@ -30,12 +30,13 @@ class Group(NamedTuple):
 
 
 def make_groups(variants, algorithms, strategy_of, runs: int, seed: int,
-                keep=None) -> list[Group]:
-    """The groups of ``algorithms`` (those whose slug is in ``keep``, default all), with the
-    pre-registered keys (cell = variant index * len(algorithms) + algorithm index)."""
+                keep=None, first_run: int = 0) -> list[Group]:
+    """The groups of ``algorithms`` (those whose slug is in ``keep``, default all), runs
+    ``first_run`` to ``first_run + runs - 1`` of each cell, with the pre-registered keys
+    (cell = variant index * len(algorithms) + algorithm index)."""
     base = jax.random.key(seed)
     vidx = np.repeat([v["index"] for v in variants], runs)
-    ridx = np.tile(np.arange(runs), len(variants))
+    ridx = np.tile(np.arange(first_run, first_run + runs), len(variants))
     groups = []
     for a, (name, k) in enumerate(algorithms):
         slug = "pgpe" if name == "PGPE" else f"sys_mpgpe_k{k}"
@@ -114,7 +115,8 @@ def init_carry(groups):
 def run_map(variants, algorithms, strategy_of, args):
     """Run the map; returns the arrays for ``runs.npz`` and a timing record."""
     keep = None if args.algorithms == "all" else set(args.algorithms.split(","))
-    groups = make_groups(variants, algorithms, strategy_of, args.runs, args.seed, keep)
+    groups = make_groups(variants, algorithms, strategy_of, args.runs, args.seed, keep,
+                         first_run=getattr(args, "first_run", 0))
     return run_groups(groups, variants, args)
 
 
