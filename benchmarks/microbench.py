@@ -15,6 +15,8 @@ interleaved repeats:
                                               # contributions (one-hot, sibling sums, scatter-add, einsum)
     python -m benchmarks.microbench prune     # SyS-MPGPE step built with prune_below=0.0 (pruning
                                               # compiled in) vs the default None (no pruning step)
+    python -m benchmarks.microbench sampler   # a mixture draw: two random words (jpgpe's) or one
+                                              # word for both component and noise
     python -m benchmarks.microbench all
 
 Where a variant is jpgpe's own formulation it calls jpgpe (``choose_components``, the
@@ -190,6 +192,90 @@ def prune_variants(updates):
             "prune_below=None (the default)": loop_of(None)}
 
 
+def _word_cells(weights):
+    """The components' cells of a 32-bit word: (K - 1, n) uint32 edges in proportion to π."""
+    import jax.numpy as jnp
+
+    cdf = jnp.cumsum(weights, axis=-2)
+    top = jnp.nextafter(jnp.float32(2.0**32), 0.0)
+    return jnp.clip(cdf[:-1] / cdf[-1] * 2.0**32, 0.0, top).astype(jnp.uint32)
+
+
+def _normal_of(u):
+    import math
+
+    import jax
+    import jax.numpy as jnp
+
+    bound = jnp.nextafter(jnp.float32(1.0), 0.0)
+    return math.sqrt(2.0) * jax.scipy.special.erfinv(jnp.clip(2.0 * u - 1.0, -bound, bound))
+
+
+def _one_word(key, weights, shape, lookup):
+    """Component and normal from one 32-bit word: its cell gives k, its place in the cell
+    (uniform given k) the noise; ``lookup(edges, deltas, mask, k)`` -> (cell start, width)."""
+    import jax
+    import jax.numpy as jnp
+
+    words = jax.random.bits(key, shape, jnp.uint32)
+    edges = _word_cells(weights)
+    zero = jnp.zeros_like(edges[:1])
+    deltas = jnp.diff(jnp.concatenate([zero, edges, zero]), axis=0)  # K widths; the top wraps
+    mask = words[..., None, :] >= edges
+    k = mask.sum(-2)
+    low, width = lookup(edges, deltas, mask, k)
+    width = jnp.where(width == 0, jnp.float32(2.0**32), width.astype(jnp.float32))
+    return k, _normal_of(((words - low).astype(jnp.float32) + 0.5) / width)
+
+
+def _cells_by_gather(edges, deltas, mask, k):
+    import jax.numpy as jnp
+
+    from jpgpe import distributions as dist
+
+    low = dist.take_components(jnp.concatenate([jnp.zeros_like(edges[:1]), edges]), k)
+    return low, dist.take_components(deltas, k)
+
+
+def _cells_by_sums(edges, deltas, mask, k):
+    import jax.numpy as jnp
+
+    low = jnp.where(mask, deltas[:-1], jnp.uint32(0)).sum(-2, dtype=jnp.uint32)
+    onehot = k[..., None, :] == jnp.arange(deltas.shape[0])[:, None]
+    return low, jnp.where(onehot, deltas, jnp.uint32(0)).sum(-2, dtype=jnp.uint32)
+
+
+def sampler_variants(updates):
+    """A mixture draw per update (component and noise for one pair of n parameters, K
+    components, π changing every update so nothing is hoisted out of the loop, the chosen
+    π, μ, σ gathered as the strategy does): jpgpe's two random words per draw against
+    one word for both, its cell looked up by gathers or by sums over the compare mask."""
+    import jax
+    import jax.numpy as jnp
+
+    from jpgpe import distributions as dist
+
+    def separate(key, weights, shape):
+        u, z = dist._uniforms_and_normals(key, shape, jnp.float32)
+        return dist._components_from_uniform(dist.Mixture(weights, weights, weights), u), z
+
+    def piece_of(draw):
+        def piece(key, weights):
+            k, z = draw(key, weights, (1, N))
+            chosen = [dist.take_components(weights, k) for _ in range(3)]
+            out = jnp.sum(z * chosen[2]) + jnp.sum(chosen[0] + chosen[1])
+            return out, weights * (1.0 + 1e-7 * out)
+
+        return piece
+
+    variants = {"two words (jpgpe)": separate,
+                "one word, cell by gathers": lambda k, w, s: _one_word(k, w, s, _cells_by_gather),
+                "one word, cell by mask sums": lambda k, w, s: _one_word(k, w, s, _cells_by_sums),
+                "normal only (no choice)": lambda k, w, s: (jnp.zeros(s, jnp.int32),
+                                                            jax.random.normal(k, s))}
+    return {name: _scan(piece_of(f), updates) for name, f in variants.items()}
+
+
 def _onehot_sum(c, g):  # what the dense tell does: one (P, K, n) masked reduction
     import jax.numpy as jnp
 
@@ -236,7 +322,7 @@ def accumulate_variants(updates, pairs=10_000, n=2000):
 
 EXPERIMENTS = {"rng": rng_variants, "choice": choice_variants, "cos": cos_variants,
                "write": write_variants, "accumulate": accumulate_variants,
-               "prune": prune_variants}
+               "prune": prune_variants, "sampler": sampler_variants}
 
 
 def main(argv=None):
@@ -253,7 +339,7 @@ def main(argv=None):
     names = list(EXPERIMENTS) if args.experiment == "all" else [args.experiment]
     keys = jax.random.split(jax.random.key(args.seed), RUNS)
     carries = {"rng": jnp.zeros(RUNS), "cos": jnp.zeros(RUNS),
-               "choice": jnp.full((RUNS, K, N), 1.0 / K)}
+               "choice": jnp.full((RUNS, K, N), 1.0 / K), "sampler": jnp.full((RUNS, K, N), 1.0 / K)}
     if {"write", "prune"} & set(names):  # the strategy's initial states
         carries["write"] = carries["prune"] = common.init_states(
             write_strategy(), jax.random.key(args.seed), RUNS)[0]

@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 import pytest
 
@@ -178,3 +179,22 @@ def test_run_all_names_modules_that_exist():
 
     for name, module, _, _ in run_all.BENCHMARKS:
         assert (ROOT / "benchmarks" / f"{module}.py").exists(), name
+
+
+def test_one_word_sampler_of_microbench_draws_the_mixture():
+    """microbench sampler: the one-word draw (both cell look-ups) picks k with probability π
+    and gives noise that is standard normal given k, so the timing compares correct draws."""
+    w = jnp.array([[0.5, 1e-3], [0.3, 0.0], [0.2, 1 - 1e-3]])
+    draws = 400_000
+    got = [jax.jit(lambda key, f=f: microbench._one_word(key, w, (draws, 2), f))(jax.random.key(4))
+           for f in (microbench._cells_by_gather, microbench._cells_by_sums)]
+    for a, b in zip(*got):
+        np.testing.assert_array_equal(a, b)
+    k, z = map(np.asarray, got[0])
+    for i in range(2):
+        freq = np.bincount(k[:, i], minlength=3) / draws
+        np.testing.assert_allclose(freq, w[:, i], atol=5 * np.sqrt(0.25 / draws))
+        for j in np.flatnonzero(w[:, i]):
+            zj = z[k[:, i] == j, i]
+            se = 1 / np.sqrt(len(zj))
+            assert abs(zj.mean()) < 5 * se and abs(zj.std() - 1) < 5 * se * 0.75, (i, j)
