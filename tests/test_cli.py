@@ -102,3 +102,19 @@ def test_bad_algorithm_names_a_clear_error():
     assert r.returncode == 2
     assert "argument --algorithms: unknown algorithm 'CMA'; choose from SysMPGPE, PGPE, MPGPE" \
         in r.stderr
+
+
+def test_analyse_creates_no_default_out_folder(tmp_path, monkeypatch):
+    """``--analyse DIR`` reports into DIR: the default --out folder is not created for it,
+    while a run without --analyse creates its --out."""
+    from pathlib import Path
+
+    from experiments.lib import cli, records
+
+    monkeypatch.setattr(records, "RESULTS_ROOT", tmp_path / "results")
+    parser = cli.make_parser("probe", "doc", module="probe", runs=1, evaluations=10)
+    parser.add_argument("--analyse", type=Path, default=None)
+    args = cli.parse_args(parser, ["--analyse", str(tmp_path)])
+    assert not args.out.exists()
+    args = cli.parse_args(parser, [])
+    assert args.out == tmp_path / "results" / "probe" and args.out.is_dir()

@@ -193,7 +193,8 @@ def add_mixture_options(parser: argparse.ArgumentParser, *, init_std: bool = Tru
 def parse_args(parser: argparse.ArgumentParser, argv: Sequence[str] | None = None, *,
                defaults: Mapping[str, Any] | None = None,
                quick: Mapping[str, Any] | None = None) -> argparse.Namespace:
-    """Parse, fill defaults (the ``quick`` values under --quick), resolve and create --out.
+    """Parse, fill defaults (the ``quick`` values under --quick), resolve and create --out
+    (not with ``--analyse DIR``, which writes into DIR).
 
     Options left unset (``None``) on the command line take the paper's default (those given
     to :func:`make_parser` and ``defaults``), or the value in ``quick`` when --quick is
@@ -213,7 +214,8 @@ def parse_args(parser: argparse.ArgumentParser, argv: Sequence[str] | None = Non
     args.out = Path(args.out)
     if args.out.exists() and not args.out.is_dir():
         parser.error(f"--out {args.out} exists and is not a folder")
-    args.out.mkdir(parents=True, exist_ok=True)
+    if getattr(args, "analyse", None) is None:  # --analyse DIR reports into DIR
+        args.out.mkdir(parents=True, exist_ok=True)
     args.argv = list(sys.argv[1:] if argv is None else argv)
     use_compile_cache(getattr(args, "compile_cache", None))
     return args
