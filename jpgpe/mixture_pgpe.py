@@ -261,6 +261,18 @@ class MixturePGPE(Strategy):
             **({} if self.pi_step == "fixed" else {"pi_step": self.pi_step}),
             **({"bounded_means": True} if self.bounded_means else {}),
             **({"prunes": True} if self.prunes else {}),
+            **self._describe_numerics(),
+        }
+
+    def _describe_numerics(self) -> dict:
+        """The static options away from their defaults that ``_describe`` names (so that a
+        checkpoint's fingerprint tells them apart); a custom optimizer is named "custom"."""
+        return {
+            **({} if self.sigma_positive_only else {"sigma_positive_only": False}),
+            **({} if self.init_std is None else {"init_std": self.init_std}),
+            **({} if is_plain_step(self.optimizer) else {"optimizer": "custom"}),
+            **({} if self.min_std == 1e-8 else {"min_std": self.min_std}),
+            **({} if self.min_weight == 1e-6 else {"min_weight": self.min_weight}),
         }
 
     def sample_axes(self) -> dict[str, int]:

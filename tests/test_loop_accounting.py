@@ -254,6 +254,28 @@ def test_a_checkpoint_is_resumed_only_by_the_same_run(tmp_path):
     assert again.evaluations[-1] == 20
 
 
+def test_static_options_away_from_their_defaults_are_in_the_fingerprint(tmp_path):
+    """A mixture strategy that differs only in a static numeric option (σ rule, initial σ,
+    optimizer, floors) does not resume another's checkpoint; the default repr is unchanged."""
+    import optax
+
+    path = os.path.join(tmp_path, "c.npz")
+    kw = dict(num_evaluations=8, num_log_points=1, progress=False, checkpoint_path=path)
+    jpgpe.optimize(jpgpe.SysMPGPE(3, BOX, num_components=2), sphere, jax.random.key(1), **kw)
+    assert repr(jpgpe.SysMPGPE(3, BOX, num_components=2)) == (
+        "SysMPGPE(num_params=3, init_interval=(-3.0, 3.0), num_components=2, "
+        "sampling='symmetric', responsibilities='simplified', num_pairs=1, normalize=True)")
+    for option, value, named in (("sigma_positive_only", False, "sigma_positive_only=False"),
+                                 ("init_std", 0.5, "init_std=0.5"),
+                                 ("optimizer", optax.adam(0.1), "optimizer='custom'"),
+                                 ("min_std", 1e-3, "min_std=0.001"),
+                                 ("min_weight", 1e-4, "min_weight=0.0001")):
+        other = jpgpe.SysMPGPE(3, BOX, num_components=2, **{option: value})
+        with pytest.raises(jpgpe.CheckpointError, match="belongs to a different run") as err:
+            jpgpe.optimize(other, sphere, jax.random.key(1), resume=True, **kw)
+        assert named in str(err.value), (option, str(err.value))
+
+
 def test_keys_may_be_given_as_raw_uint32_data():
     from jpgpe.loop import keys
 

@@ -83,3 +83,19 @@ def test_bad_calls_say_what_is_wrong():
     strategy = jpgpe.PGPE(stateful.num_params, (-1.0, 1.0))
     with pytest.raises(TypeError, match="stateful"):
         jpgpe.optimize_together([strategy], stateful, [key], num_evaluations=4)
+
+
+def test_one_hyperparameter_set_serves_every_strategy():
+    """A single hyperparameter named tuple is one value for all strategies, not a sequence
+    of one per strategy (it is a tuple of 8 fields)."""
+    strategies = (jpgpe.SysMPGPE(N, (-2.0, 2.0), num_components=3),
+                  jpgpe.SysMPGPE(N, (-2.0, 2.0), num_components=3, pair_rule="sum"))
+    hp = strategies[0].default_hyperparams()._replace(lr_mu=0.05)
+    sizes = dict(num_evaluations=20, num_log_points=2, progress=False)
+    keys = [jax.random.key(1), jax.random.key(2)]
+    once = jpgpe.optimize_together(strategies, elementwise, keys, hyperparams=hp, **sizes)
+    listed = jpgpe.optimize_together(strategies, elementwise, keys, hyperparams=[hp, hp],
+                                     **sizes)
+    for got, want in zip(once, listed):
+        _assert_same(got, want)
+        assert float(got.hyperparams.lr_mu[0]) == 0.05

@@ -103,8 +103,9 @@ def _segment_program(strategies: tuple, fitness_fn, sign: float, counts: tuple, 
 
 
 def _per_strategy(name: str, value, count: int) -> list:
-    """``value`` given once for all strategies, or as a sequence of one per strategy."""
-    if isinstance(value, (list, tuple)):
+    """``value`` given once for all strategies, or as a list or plain tuple of one per
+    strategy (a named tuple, e.g. a hyperparameter set, is one value)."""
+    if isinstance(value, (list, tuple)) and not hasattr(value, "_fields"):
         if len(value) != count:
             raise ValueError(f"{name}: expected one per strategy ({count}), got {len(value)}")
         return list(value)
