@@ -172,6 +172,7 @@ def test_fig7_map_merge_of_split_runs_is_the_whole_run(tmp_path):
                             "--out", str(tmp_path / "merged")])
     whole = json.loads((tmp_path / "whole" / "summary.json").read_text())
     assert merged["cells"] == whole["cells"] and merged["cells"][0]["runs"] == 2
+    assert (tmp_path / "merged" / "manifest.json").is_file()
     a = np.load(tmp_path / "whole" / "runs.npz")
     parts = [np.load(tmp_path / n / "runs.npz") for n in ("first", "second")]
     order = np.lexsort((np.concatenate([p["run_index"] for p in parts]),
@@ -181,3 +182,14 @@ def test_fig7_map_merge_of_split_runs_is_the_whole_run(tmp_path):
     with pytest.raises(ValueError, match="more than once"):
         fig7_map.main(["--merge", f"{tmp_path / 'first'},{tmp_path / 'first'}",
                        "--out", str(tmp_path / "twice")])
+
+
+def test_primary_count_only_over_variants_at_the_registered_runs():
+    """§7: a variant counts towards "X of N with 30 runs" only when all five cells have 30."""
+    from experiments.studies import fig7_map_report as report
+
+    rows = [{"variant": v, "algorithm": g, "runs": 10 if (v == "b" and g == "pgpe") else 30}
+            for v in ("a", "b") for g in report.GROUPS]
+    ver = [{"variant": v, "algorithm": "sys_mpgpe_k10", "contrast": True} for v in ("a", "b")]
+    got = report.at_registered_runs(rows, ver)
+    assert (got["variants"], got["names"], got["contrast_variants"]) == (1, ["a"], ["a"])

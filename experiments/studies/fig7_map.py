@@ -120,7 +120,10 @@ def main(argv=None):
     if args.combine is not None:
         return report.combine(args.combine.split(","), args.out)
     if args.merge is not None:
-        return report.merge(args.merge.split(","), args.out)
+        summary = report.merge(args.merge.split(","), args.out)
+        records.write_manifest(args.out, records.metadata(args), figure="fig7",
+                               experiment=EXPERIMENT)
+        return summary
     if args.analyse is not None:
         return report.report(args.analyse, fig8_grid=args.fig8_grid)
     from experiments.studies import fig7_map_run as run

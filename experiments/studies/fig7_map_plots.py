@@ -14,7 +14,8 @@ COLUMNS = ("PGPE", "SyS K=2", "SyS K=3", "SyS K=5", "SyS K=10")
 def map_figure(path: Path, rows, ver, variants) -> None:
     """Variants x algorithms, coloured by the fraction of final centres that balance; each
     cell reads 'centre/best/spin' counts, and a SyS-MPGPE cell is marked C (the paper's
-    contrast holds), + (direction only) or R (reversed)."""
+    contrast holds), + (direction only) or R (reversed). Where variants differ in their run
+    count, each variant's label gives it."""
     plt = plots.pyplot()
     names = [v["name"] for v in variants]
     frac = np.full((len(names), len(GROUPS)), np.nan)
@@ -33,7 +34,10 @@ def map_figure(path: Path, rows, ver, variants) -> None:
         ax.text(j, i, s, ha="center", va="center", fontsize=6.5,
                 color="k" if frac[i, j] > 0.6 else "w")
     ax.set_xticks(range(len(GROUPS)), COLUMNS, fontsize=8)
-    ax.set_yticks(range(len(names)), names, fontsize=7)
+    counts = {n: min(r["runs"] for r in rows if r["variant"] == n) for n in names}
+    mixed = len(set(counts.values())) > 1  # then each variant says its run count
+    ax.set_yticks(range(len(names)), [f"{n} ({counts[n]})" if mixed else n for n in names],
+                  fontsize=7)
     runs = " or ".join(str(n) for n in sorted({r["runs"] for r in rows}))
     ax.set_title(f"Fig. 7 map: final centres balancing (of {runs} runs); cell = centre/best "
                  "sample/spinning; C contrast, + direction, R reversed", fontsize=8)

@@ -124,12 +124,23 @@ def merged_runs(folders) -> tuple[dict, dict]:
 
 
 def merge(folders, out: Path, fig8_grid: int = 0) -> dict:
-    """The report (:func:`report_arrays`) of several folders' runs together, in ``out``."""
+    """The report (:func:`report_arrays`: cells, summary, map) of several folders' runs
+    together, in ``out``; the runs stay in their folders."""
     d, meta = merged_runs(folders)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     records.write_json(out / "meta.json", meta)
-    return report_arrays(out, d, meta, fig8_grid)
+    return report_arrays(out, d, meta, fig8_grid, fig7=False)
+
+
+def at_registered_runs(rows, ver, runs: int = 30) -> dict:
+    """The primary count over the variants whose five cells all have the registered
+    ``runs`` (pre-registration §7: "X of the N variants with 30 runs")."""
+    names = [n for n in dict.fromkeys(r["variant"] for r in rows)
+             if sum(r["runs"] >= runs for r in rows if r["variant"] == n) == len(GROUPS)]
+    contrast = [n for n in names if any(x["contrast"] for x in ver if x["variant"] == n)]
+    return {"runs": runs, "variants": len(names), "names": names,
+            "contrast_any_k": len(contrast), "contrast_variants": contrast}
 
 
 def report(folder: Path, fig8_grid: int = 256) -> dict:
@@ -140,13 +151,15 @@ def report(folder: Path, fig8_grid: int = 256) -> dict:
     return report_arrays(folder, d, meta, fig8_grid)
 
 
-def report_arrays(folder: Path, d: dict, meta: dict, fig8_grid: int) -> dict:
-    """Write ``cells.csv``, ``summary.json`` and the figures of the runs ``d`` to ``folder``."""
+def report_arrays(folder: Path, d: dict, meta: dict, fig8_grid: int, fig7: bool = True) -> dict:
+    """Write ``cells.csv``, ``summary.json`` and the figures of the runs ``d`` to ``folder``
+    (Fig. 7's curves and Fig. 8's slice of the PyBrain variant only with ``fig7``)."""
     variants = meta["variants"]
     rows = cell_rows(d, variants)
     ver = verdicts(rows)
     records.write_csv(folder / "cells.csv", rows)
-    summary = {"totals": totals(ver, variants), "cells": rows, "verdicts": ver,
+    summary = {"totals": totals(ver, variants), "at_registered_runs": at_registered_runs(rows, ver),
+               "cells": rows, "verdicts": ver,
                "timing": meta.get("timing"), "command": meta.get("command"),
                "machine": meta.get("machine"), "git_commit": meta.get("git_commit")}
     records.write_json(folder / "summary.json", summary)
@@ -154,11 +167,12 @@ def report_arrays(folder: Path, d: dict, meta: dict, fig8_grid: int) -> dict:
 
     plots.map_figure(folder / "map.png", rows, ver, variants)
     pyb = [v for v in variants if v["name"] == PYBRAIN_VARIANT]
-    if pyb:
+    if pyb and fig7:
         plots.fig7_figure(folder / "fig7.png", d, pyb[0])
         if fig8_grid:
             plots.fig8_figure(folder / "fig8.png", pyb[0], fig8_grid)
-    print_cells(rows, ver, summary["totals"])
+    print_cells(rows, ver, {**summary["totals"], "at_registered_runs": {
+        k: v for k, v in summary["at_registered_runs"].items() if k != "names"}})
     return summary
 
 
