@@ -120,7 +120,7 @@ def plot_slice(path, args, task, ret, axis, summary) -> None:
                      f"{task.simulator}", fontsize=10)
         ax.legend(loc="lower left", fontsize=7)
     fig.tight_layout()
-    fig.savefig(path)
+    plots.save(fig, path)
     plt.close(fig)
 
 

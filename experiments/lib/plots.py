@@ -1,6 +1,8 @@
-"""The paper-style curve plot: mean over runs, a ± std band, dashed min/max."""
+"""The paper-style curve plot (mean over runs, a ± std band, dashed min/max), and
+:func:`save`, the one way result figures are written (compact PNG)."""
 from __future__ import annotations
 
+import io
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
@@ -19,6 +21,31 @@ def pyplot():
     import matplotlib.pyplot as plt
 
     return plt
+
+
+def save(fig, path: Path | str, **savefig_kwargs) -> Path:
+    """Write ``fig`` to ``path``: a PNG with an adaptive 256-colour palette (a third of the
+    bytes of matplotlib's RGBA for these plots), any other format as matplotlib writes it."""
+    path = Path(path)
+    if path.suffix.lower() != ".png":
+        fig.savefig(path, **savefig_kwargs)
+        return path
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", **savefig_kwargs)
+    compact_png(buf, path)
+    return path
+
+
+def compact_png(source, path: Path | str) -> None:
+    """Re-encode the PNG ``source`` (a path or file object) at ``path`` with an adaptive
+    256-colour palette (a paletted PNG is kept as it is)."""
+    from PIL import Image
+
+    with Image.open(source) as im:
+        im.load()
+        out = im if im.mode == "P" else im.convert("RGB").quantize(
+            256, method=Image.Quantize.MEDIANCUT)
+        out.save(path, format="PNG", optimize=True)
 
 
 def _panel(ax, runs: Mapping[str, Any], key: str, colors, minmax: bool) -> None:
@@ -68,7 +95,6 @@ def plot_curves(path: Path | str, runs: Mapping[str, Any], *,
         ax.grid(alpha=0.3)
         ax.legend(loc=legend_loc, fontsize=7)
     fig.tight_layout()
-    path = Path(path)
-    fig.savefig(path)
+    save(fig, path)
     plt.close(fig)
-    return path
+    return Path(path)

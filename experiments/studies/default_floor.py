@@ -139,7 +139,7 @@ def plot(path: Path, rows: list[dict]) -> None:
     ax.set_title("PyBrain pendulum: the factor floor")
     ax.legend()
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    plots.save(fig, path, dpi=110)
     plt.close(fig)
 
 

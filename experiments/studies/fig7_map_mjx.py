@@ -157,7 +157,7 @@ def trajectory_figure(path: Path, d, variants) -> None:
         ax.legend(fontsize=7)
     axes[-1, 0].set_xlabel("time (s)")
     fig.tight_layout()
-    fig.savefig(path)
+    plots.save(fig, path)
     plt.close(fig)
 
 

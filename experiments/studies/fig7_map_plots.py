@@ -43,7 +43,7 @@ def map_figure(path: Path, rows, ver, variants) -> None:
                  "sample/spinning; C contrast, + direction, R reversed", fontsize=8)
     fig.colorbar(im, ax=ax, fraction=0.04, label="fraction of final centres balancing")
     fig.tight_layout()
-    fig.savefig(path)
+    plots.save(fig, path)
     plt.close(fig)
 
 
@@ -109,5 +109,5 @@ def fig8_figure(path: Path, variant, grid: int, omega_weight: float = 25.0,
     axes[0].text(0.02, 0.02, f"{int(bal.sum())} of {ret.size} cells >= T/4, max "
                  f"{ret.max():.0f}", transform=axes[0].transAxes, color="w", fontsize=7)
     fig.tight_layout()
-    fig.savefig(path)
+    plots.save(fig, path)
     plt.close(fig)

@@ -184,5 +184,5 @@ def figure(path: Path, rows) -> None:
     axes[0][0].set_ylabel("fraction of final centres balancing")
     axes[0][-1].legend(fontsize=7, title="pair_rule", title_fontsize=7)
     fig.tight_layout()
-    fig.savefig(path)
+    plots.save(fig, path)
     plt.close(fig)

@@ -145,7 +145,7 @@ def plot(path, rows, per_run, n: int) -> None:
             ax.set_ylabel("final best f / max")
         ax.set_title(f"SyS-MPGPE, {direction}, {n}-D, Fig. 2 α")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    plots.save(fig, path, dpi=110)
     plt.close(fig)
 
 

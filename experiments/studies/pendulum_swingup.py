@@ -116,7 +116,7 @@ def plot_swingup(path, trajs, title: str) -> None:
     for ax in axes:
         ax.grid(alpha=0.3)
     fig.tight_layout()
-    fig.savefig(path)
+    plots.save(fig, path)
     plt.close(fig)
 
 

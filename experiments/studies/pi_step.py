@@ -193,7 +193,7 @@ def plot(path, rows) -> None:
         if task == "min":
             ax.set_yscale("log")
     fig.tight_layout()
-    fig.savefig(path)
+    plots.save(fig, path)
     plt.close(fig)
 
 

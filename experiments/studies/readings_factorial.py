@@ -441,7 +441,7 @@ def plot_readings(path: Path, analysis: dict, recs: list[dict]) -> None:
     axes[1].set_title(f"median final quality of the best sample (1 = optimum), {runs} runs a cell")
     fig.colorbar(im, ax=axes[1], fraction=0.03)
     fig.tight_layout()
-    fig.savefig(path, dpi=90)
+    plots.save(fig, path, dpi=90)
     plt.close(fig)
 
 

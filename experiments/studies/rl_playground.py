@@ -356,7 +356,7 @@ def plot_grid(path, cells: dict, args) -> None:
     fig.suptitle("search centre on fresh seeds (line: 1 episode per point, mean +- std over "
                  f"runs; dot: final centre, {args.final_episodes} episodes)", fontsize=9)
     fig.tight_layout()
-    fig.savefig(path)
+    plots.save(fig, path)
     plt.close(fig)
 
 
