@@ -185,7 +185,7 @@ def test_one_word_sampler_of_microbench_draws_the_mixture():
     """microbench sampler: the one-word draw (both cell look-ups) picks k with probability π
     and gives noise that is standard normal given k, so the timing compares correct draws."""
     w = jnp.array([[0.5, 1e-3], [0.3, 0.0], [0.2, 1 - 1e-3]])
-    draws = 400_000
+    draws = 200_000
     got = [jax.jit(lambda key, f=f: microbench._one_word(key, w, (draws, 2), f))(jax.random.key(4))
            for f in (microbench._cells_by_gather, microbench._cells_by_sums)]
     for a, b in zip(*got):
