@@ -182,6 +182,27 @@ def test_fig7_map_merge_of_split_runs_is_the_whole_run(tmp_path):
     with pytest.raises(ValueError, match="more than once"):
         fig7_map.main(["--merge", f"{tmp_path / 'first'},{tmp_path / 'first'}",
                        "--out", str(tmp_path / "twice")])
+    assert not (tmp_path / "merged" / "mjx_check.json").exists()  # no checks, none merged
+    for name, mjx_up in (("first", 1), ("second", 0)):  # MJX checks of the two halves
+        cells = json.loads((tmp_path / name / "summary.json").read_text())["cells"]
+        checks = [{"variant": c["variant"], "algorithm": c["algorithm"], "runs": c["runs"],
+                   "twin_balancing": c["centre_balancing"], "twin_spinning": c["centre_spinning"],
+                   "mjx_balancing": c["centre_balancing"] + mjx_up * (c["algorithm"] == "pgpe"),
+                   "mjx_spinning": c["centre_spinning"], "label_agreement": 1.0 - mjx_up * (
+                       c["algorithm"] == "pgpe")} for c in cells]
+        (tmp_path / name / "mjx_check.json").write_text(json.dumps({"cells": checks}))
+    fig7_map.main(["--merge", f"{tmp_path / 'first'},{tmp_path / 'second'}",
+                   "--out", str(tmp_path / "merged")])
+    check = json.loads((tmp_path / "merged" / "mjx_check.json").read_text())
+    by = {c["algorithm"]: c for c in check["cells"]}
+    assert by["pgpe"]["runs"] == 2 and by["pgpe"]["mjx_balancing"] == (
+        by["pgpe"]["twin_balancing"] + 1) and by["pgpe"]["label_agreement"] == 0.5
+    assert check["label_agreement_overall"] == 0.75 and check["runs"] == 4
+    checks[0]["twin_balancing"] += 1  # a check of other runs than the merged ones
+    (tmp_path / "second" / "mjx_check.json").write_text(json.dumps({"cells": checks}))
+    with pytest.raises(ValueError, match="do not cover"):
+        fig7_map.main(["--merge", f"{tmp_path / 'first'},{tmp_path / 'second'}",
+                       "--out", str(tmp_path / "merged_other")])
 
 
 def test_primary_count_only_over_variants_at_the_registered_runs():
@@ -193,3 +214,25 @@ def test_primary_count_only_over_variants_at_the_registered_runs():
     ver = [{"variant": v, "algorithm": "sys_mpgpe_k10", "contrast": True} for v in ("a", "b")]
     got = report.at_registered_runs(rows, ver)
     assert (got["variants"], got["names"], got["contrast_variants"]) == (1, ["a"], ["a"])
+
+
+def test_merged_mjx_check_recomputes_the_verdicts_with_mjx_labels(tmp_path):
+    """A cell whose MJX labels would undo the twin's contrast is listed as changed."""
+    import json
+
+    from experiments.studies import fig7_map_mjx
+    from experiments.studies import fig7_map_report as report
+
+    counts = {"pgpe": (0, 30), **{g: (26, 0) for g in report.GROUPS[1:]}}
+    rows = [{"variant": "v", "algorithm": g, "runs": 30, "centre_balancing": b,
+             "centre_spinning": s} for g, (b, s) in counts.items()]
+    cells = [{"variant": "v", "algorithm": g, "runs": 30, "twin_balancing": b,
+              "twin_spinning": s, "mjx_balancing": 5 if g == "sys_mpgpe_k10" else b,
+              "mjx_spinning": s, "label_agreement": 0.3 if g == "sys_mpgpe_k10" else 1.0}
+             for g, (b, s) in counts.items()]
+    (tmp_path / "mjx_check.json").write_text(json.dumps({"cells": cells}))
+    check = fig7_map_mjx.merged_check([tmp_path], rows)
+    assert all(x["contrast"] for x in report.verdicts(rows))
+    assert [(x["algorithm"], x["contrast"]) for x in check["verdicts_changed_under_mjx"]] == [
+        ("sys_mpgpe_k10", False)]
+    assert fig7_map_mjx.merged_check([tmp_path / "none"], rows) is None

@@ -18,7 +18,9 @@ variant), ``manifest.json``.
     python -m experiments.studies.fig7_map                                 # the whole map
     python -m experiments.studies.fig7_map --analyse results/fig7_map      # redo the report
     python -m experiments.studies.fig7_map --variants 0,2 --first-run 10 --runs 20  # runs 10-29
-    python -m experiments.studies.fig7_map --merge DIR_0_9,DIR_10_29 --out DIR    # 30 runs
+    python -m experiments.studies.fig7_map --merge DIR_0_9,DIR_10_29 --out DIR    # 30 runs;
+        # with mjx_check.json in every folder, DIR/mjx_check.json sums them and lists the
+        # verdicts that MJX labels would change
     python -m experiments.studies.fig7_map --quick
 """
 from __future__ import annotations
@@ -120,7 +122,13 @@ def main(argv=None):
     if args.combine is not None:
         return report.combine(args.combine.split(","), args.out)
     if args.merge is not None:
-        summary = report.merge(args.merge.split(","), args.out)
+        folders = args.merge.split(",")
+        summary = report.merge(folders, args.out)
+        from experiments.studies import fig7_map_mjx
+
+        check = fig7_map_mjx.merged_check(folders, summary["cells"])
+        if check is not None:
+            records.write_json(Path(args.out) / "mjx_check.json", check)
         records.write_manifest(args.out, records.metadata(args), figure="fig7",
                                experiment=EXPERIMENT)
         return summary

@@ -100,6 +100,44 @@ def compare(d, variants, mjx) -> list[dict]:
     return out
 
 
+def merged_check(folders, rows) -> dict | None:
+    """The ``mjx_check.json`` cells of ``folders`` summed per (variant, algorithm), for the
+    merged map whose cells are ``rows``; the pre-registered verdicts recomputed with the MJX
+    labels, and the cells whose verdict differs. None when a folder has no check. Raises
+    ``ValueError`` when the summed twin counts are not ``rows``' (checks of other runs)."""
+    paths = [Path(f) / "mjx_check.json" for f in folders]
+    if not all(p.is_file() for p in paths):
+        return None
+    keys = ("runs", "twin_balancing", "mjx_balancing", "twin_spinning", "mjx_spinning")
+    sums = {}
+    for p in paths:
+        for c in json.loads(p.read_text())["cells"]:
+            s = sums.setdefault((c["variant"], c["algorithm"]), dict.fromkeys(keys + ("agree",), 0))
+            for k in keys:
+                s[k] += c[k]
+            s["agree"] += round(c["label_agreement"] * c["runs"])
+    for r in rows:
+        s = sums.get((r["variant"], r["algorithm"]))
+        if s is None or (s["runs"], s["twin_balancing"], s["twin_spinning"]) != (
+                r["runs"], r["centre_balancing"], r["centre_spinning"]):
+            raise ValueError(f"the MJX checks of {', '.join(map(str, folders))} do not cover "
+                             f"the runs of {r['variant']} / {r['algorithm']}: rerun "
+                             "fig7_map_mjx on every merged folder")
+    cells = [{"variant": v, "algorithm": g, **s, "label_agreement": s["agree"] / s["runs"]}
+             for (v, g), s in sums.items()]
+    mjx_rows = [dict(r, centre_balancing=sums[(r["variant"], r["algorithm"])]["mjx_balancing"],
+                     centre_spinning=sums[(r["variant"], r["algorithm"])]["mjx_spinning"])
+                for r in rows]
+    twin_ver = {(x["variant"], x["algorithm"]): x for x in report.verdicts(rows)}
+    flags = ("contrast", "direction", "reversed")
+    changed = [x for x in report.verdicts(mjx_rows)
+               if any(x[f] != twin_ver[(x["variant"], x["algorithm"])][f] for f in flags)]
+    runs = sum(c["runs"] for c in cells)
+    return {"cells": cells, "runs": runs,
+            "label_agreement_overall": sum(c["agree"] for c in cells) / runs,
+            "verdicts_changed_under_mjx": changed, "merged_from": [str(f) for f in folders]}
+
+
 def main(argv=None) -> None:
     p = argparse.ArgumentParser(description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
