@@ -1,4 +1,7 @@
 """The readings factorial's paired factor comparison (experiments.studies.readings_pairs)."""
+import csv
+
+import numpy as np
 import pytest
 
 from experiments.studies import readings_pairs as rp
@@ -25,17 +28,12 @@ def test_pairs_match_cells_that_differ_only_in_the_factor():
 
 
 def test_cli_reads_a_folder(tmp_path):
-    import csv
-
-
     cells = [dict(cell(f, "best", q), index=i, tier="C", runs=10)
              for i, (f, q) in enumerate((("-1", 0.5), ("none", 0.6)))]
     with open(tmp_path / "cells.csv", "w", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=list(cells[0]))
         w.writeheader()
         w.writerows(cells)
-    import numpy as np
-
     np.savez(tmp_path / "runs.npz", cell_index=np.arange(2), final_f=np.zeros((2, 10)))
     rows = rp.main([str(tmp_path), "--factor", "floor", "--levels=-1,none"])
     assert rows[0]["none_better"] == 1

@@ -125,9 +125,8 @@ def merged_check(folders, rows) -> dict | None:
                              "fig7_map_mjx on every merged folder")
     cells = [{"variant": v, "algorithm": g, **s, "label_agreement": s["agree"] / s["runs"]}
              for (v, g), s in sums.items()]
-    mjx_rows = [dict(r, centre_balancing=sums[(r["variant"], r["algorithm"])]["mjx_balancing"],
-                     centre_spinning=sums[(r["variant"], r["algorithm"])]["mjx_spinning"])
-                for r in rows]
+    mjx_rows = [dict(r, centre_balancing=s["mjx_balancing"], centre_spinning=s["mjx_spinning"])
+                for r in rows for s in [sums[(r["variant"], r["algorithm"])]]]
     twin_ver = {(x["variant"], x["algorithm"]): x for x in report.verdicts(rows)}
     flags = ("contrast", "direction", "reversed")
     changed = [x for x in report.verdicts(mjx_rows)

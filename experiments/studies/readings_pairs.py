@@ -18,8 +18,9 @@ import numpy as np
 
 from experiments.studies import readings_factorial as rf
 
-FACTORS = ("sigma_rule", "floor", "normaliser", "baseline", "init_sigma")
 GROUP = ("algorithm", "alpha", "direction")
+#: the reading's factors: the design's text columns other than the group and the tier
+FACTORS = tuple(c for c in rf.TEXT_COLUMNS if c not in GROUP + ("tier",))
 METRIC = "final_quality_median"
 
 
