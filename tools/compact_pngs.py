@@ -29,16 +29,18 @@ def compact_tree(root: Path) -> list[Path]:
     return changed
 
 
-def refresh_manifests(changed: list[Path]) -> list[Path]:
-    """Refresh the file list of the manifest in each changed file's folder or above it."""
+def refresh_manifests(changed: list[Path], what: str = "PNGs re-encoded by tools.compact_pngs",
+                      key: str = "compacted") -> list[Path]:
+    """Refresh the file list of the manifest in each changed file's folder or above it, and
+    record ``what`` was done under ``key``."""
     folders = {m.parent for p in changed for m in _manifests_above(p)}
     meta = records.metadata()
     for folder in sorted(folders):
         path = folder / records.MANIFEST
         manifest = json.loads(path.read_text())
         manifest["files"] = records.list_files(folder, exclude=(records.MANIFEST,))
-        manifest["compacted"] = {"what": "PNGs re-encoded by tools.compact_pngs",
-                                 "date_utc": meta["date_utc"], "git_commit": meta["git_commit"]}
+        manifest[key] = {"what": what, "date_utc": meta["date_utc"],
+                         "git_commit": meta["git_commit"]}
         records.write_json(path, manifest)
     return sorted(folders)
 
