@@ -18,6 +18,11 @@ import jax
 import numpy as np
 
 
+#: the layout of run checkpoints that :func:`jpgpe.optimize` writes (its fingerprint's
+#: ``format``); jpgpe 0.x wrote none
+FORMAT = 1
+
+
 class CheckpointError(ValueError):
     """A checkpoint that is unreadable or belongs to another run."""
 
@@ -71,10 +76,11 @@ def load(path: str, like, fingerprint: dict):
                               f"({type(err).__name__} while reading it); delete it or choose "
                               "another checkpoint path to start afresh") from None
     saved = header["fingerprint"]
+    _check_format(path, saved, fingerprint)
     if saved != fingerprint:
         diffs = [
             f"{k}: checkpoint has {saved.get(k)!r}, this run has {fingerprint.get(k)!r}"
-            for k in sorted(set(saved) | set(fingerprint))
+            for k in sorted(set(saved) | set(fingerprint), key=lambda k: (k != "strategy", k))
             if saved.get(k) != fingerprint.get(k)
         ]
         raise CheckpointError(
@@ -89,3 +95,15 @@ def load(path: str, like, fingerprint: dict):
             "(other strategy version or configuration)"
         )
     return jax.tree.unflatten(treedef, leaves), header["extra"]
+
+
+def _check_format(path: str, saved: dict, fingerprint: dict) -> None:
+    """Raise a clear error for a checkpoint written in another format (jpgpe 0.x)."""
+    if "format" not in fingerprint or saved.get("format") == fingerprint["format"]:
+        return
+    written = f"format {saved['format']}" if "format" in saved else "jpgpe 0.x"
+    raise CheckpointError(
+        f"checkpoint {path!r} was written by {written}; this jpgpe writes format "
+        f"{fingerprint['format']} and cannot resume it (1.0 changed the strategies' state: "
+        "fewer hyperparameters, no sampling or normalisation switches). Finish that run with "
+        "the jpgpe version that wrote it, or delete the file to start afresh")

@@ -1,6 +1,7 @@
 """Applying a PGPE-family gradient estimate to the mixture: the step, the floors, π's simplex.
 
-The estimate ĝ itself (Eq. 12-17) is computed in :mod:`jpgpe.mixture_pgpe`; this module
+The estimate ĝ itself (Eq. 12-17) is computed by the strategy's estimator
+(:mod:`jpgpe.strategies.symmetric`, :mod:`jpgpe.strategies.baseline`); this module
 only turns it into a new mixture, in one of two equivalent ways:
 
 * :func:`dense_update`: ĝ for every ``(K, n)`` entry goes through an optax transformation
@@ -26,6 +27,9 @@ Array = jax.Array
 
 #: the three groups of mixture parameters, in the order of the step sizes α_π, α_μ, α_σ
 GROUPS = ("weights", "means", "stds")
+#: floors that keep σ > 0 and π > 0 in floating point after every step
+MIN_STD = 1e-8
+MIN_WEIGHT = 1e-6
 
 
 def tree_select(condition: Array, on_true, on_false):
@@ -44,27 +48,10 @@ def step(params: dict, updates: dict, lr: dict) -> dict:
     return {k: jnp.where(jnp.isfinite(v), v, params[k]) for k, v in stepped.items()}
 
 
-def floor(params: dict, min_std: float, min_weight: float, mean_bounds=None) -> dict:
-    """σ ≥ ``min_std`` and π ≥ ``min_weight`` (π not yet renormalised); with
-    ``mean_bounds = (low, high)`` every mean is clipped into that interval."""
-    means = params["means"]
-    return {
-        "weights": jnp.maximum(params["weights"], min_weight),
-        "means": means if mean_bounds is None else jnp.clip(means, *mean_bounds),
-        "stds": jnp.maximum(params["stds"], min_std),
-    }
-
-
-def prune(weights: Array, threshold) -> Array:
-    """π_ik set to 0 where π_ik < ``threshold`` (π after the step, before renormalising),
-    except each column's heaviest component, which always stays; the caller renormalises.
-    A pruned component is never chosen again: its mass goes to the survivors. A threshold
-    of 0 changes nothing (π is floored at ``min_weight`` > 0 first); None leaves the step
-    out of the program."""
-    if threshold is None:
-        return weights
-    keep = (weights >= threshold) | (weights == weights.max(-2, keepdims=True))
-    return jnp.where(keep, weights, 0.0)
+def floor(params: dict) -> dict:
+    """σ ≥ :data:`MIN_STD` and π ≥ :data:`MIN_WEIGHT` (π not yet renormalised)."""
+    return {"weights": jnp.maximum(params["weights"], MIN_WEIGHT), "means": params["means"],
+            "stds": jnp.maximum(params["stds"], MIN_STD)}
 
 
 def use_fused(plain_step: bool, symmetric: bool, num_components: int, num_pairs: int) -> bool:
@@ -73,28 +60,23 @@ def use_fused(plain_step: bool, symmetric: bool, num_components: int, num_pairs:
     return plain_step and symmetric and (num_components == 1 or num_pairs == 1)
 
 
-def dense_update(optimizer, opt_state, mixture: Mixture, grads: dict, lr: dict,
-                 min_std: float, min_weight: float, ok: Array, prune_below=None,
-                 mean_bounds=None):
+def dense_update(optimizer, opt_state, mixture: Mixture, grads: dict, lr: dict, ok: Array):
     """Step every entry by the optax transformation's output; returns ``(mixture, opt_state)``.
 
-    ``grads`` are ``(K, n)`` reward-gradient estimates per group; π below ``prune_below``
-    is pruned (:func:`prune`), means are kept in ``mean_bounds`` (:func:`floor`); where
-    ``ok`` is false the old mixture and optimizer state are returned.
+    ``grads`` are ``(K, n)`` reward-gradient estimates per group; where ``ok`` is false the
+    old mixture and optimizer state are returned.
     """
     params = as_groups(mixture)
     loss_grads = jax.tree.map(jnp.negative, grads)
     updates, new_opt_state = optimizer.update(loss_grads, opt_state, params)
-    p = floor(step(params, updates, lr), min_std, min_weight, mean_bounds)
-    weights = prune(p["weights"], prune_below)
-    new = Mixture(weights=weights / weights.sum(-2, keepdims=True),
+    p = floor(step(params, updates, lr))
+    new = Mixture(weights=p["weights"] / p["weights"].sum(-2, keepdims=True),
                   means=p["means"], stds=p["stds"])
     return tree_select(ok, (new, new_opt_state), (mixture, opt_state))
 
 
 def fused_update(mixture: Mixture, entries: dict, grads: dict, mask: Array | None, lr: dict,
-                 min_std: float, min_weight: float, ok: Array, prune_below=None,
-                 mean_bounds=None) -> Mixture:
+                 ok: Array) -> Mixture:
     """The plain step on the one moving entry per parameter, written into the mixture.
 
     Args:
@@ -102,18 +84,14 @@ def fused_update(mixture: Mixture, entries: dict, grads: dict, mask: Array | Non
       grads: their reward-gradient estimates, ``(1, n)`` each.
       mask: ``(K, n)`` booleans marking the moving entries, or None when K = 1.
       ok: where false, the old mixture is returned.
-      prune_below: π below this is pruned (:func:`prune`); None: no pruning.
-      mean_bounds: None, or ``(low, high)`` that the means are kept in (:func:`floor`).
     """
-    new = floor(step(entries, grads, lr), min_std, min_weight, mean_bounds)
-    new = tree_select(ok, new, entries)
+    new = tree_select(ok, floor(step(entries, grads, lr)), entries)
     if mask is None:  # K = 1: π stays 1
         return Mixture(weights=mixture.weights, means=new["means"], stds=new["stds"])
     # a masked select, not a scatter: XLA:CPU runs a vmapped scatter element by element
     put = lambda leaf, k: jnp.where(mask, new[k], leaf)  # noqa: E731
     weights = put(mixture.weights, "weights")
-    weights = jnp.where(ok, jnp.maximum(weights, min_weight), weights)
-    weights = jnp.where(ok, prune(weights, prune_below), weights)
+    weights = jnp.where(ok, jnp.maximum(weights, MIN_WEIGHT), weights)
     sums = jnp.where(ok, weights.sum(-2, keepdims=True), 1.0)
     return Mixture(weights=weights / sums, means=put(mixture.means, "means"),
                    stds=put(mixture.stds, "stds"))

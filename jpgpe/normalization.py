@@ -32,47 +32,29 @@ def reference_maximum(max_reward: Array, best_seen: Array) -> Array:
     return jnp.where(jnp.isnan(max_reward), best_seen, max_reward)
 
 
-def running_maximum(previous: Array, batch_max: Array, baseline: Array, decay: Array) -> Array:
-    """The running maximum behind m: ``max(batch_max, b + decay·(previous − b))``.
-
-    With ``decay = 1`` it is the best reward seen so far; below 1 the gap above the baseline
-    b shrinks by ``decay`` every update unless a new reward refreshes it. It is never below
-    this batch's best reward, so m >= every reward used in the update.
-    """
-    shrunk = baseline + decay * (previous - baseline)
-    decayed = jnp.where((decay == 1) | ~jnp.isfinite(previous), previous, shrunk)
-    return jnp.maximum(decayed, batch_max)
-
-
 def safe_ratio(numerator: Array, denominator: Array) -> Array:
     """numerator / denominator, or 0 where the denominator is not positive."""
     ok = denominator > 0
     return jnp.where(ok, numerator / jnp.where(ok, denominator, 1.0), 0.0)
 
 
-def symmetric_factors(r_plus, r_minus, baseline, m, normalize: bool, min_factor):
-    """Per-pair reward factors of the symmetric updates.
+def symmetric_factors(r_plus, r_minus, baseline, m, min_factor):
+    """Per-pair reward factors of the symmetric updates, normalised (Eq. 16).
 
     Returns ``(f_mu, f_spread)``:
-      f_mu     = (r⁺ − r⁻)/2                 (Eq. 14),  or (r⁺ − r⁻)/(2m − r⁺ − r⁻) (Eq. 16);
-      f_spread = (r⁺ + r⁻)/2 − b             (Eq. 15),  or ((r⁺ + r⁻)/2 − b)/(m − b) (Eq. 16),
-    the second floored at ``min_factor``.
+      f_mu     = (r⁺ − r⁻)/(2m − r⁺ − r⁻),
+      f_spread = ((r⁺ + r⁻)/2 − b)/(m − b), floored at ``min_factor``;
+    each 0 where its denominator is not positive.
     """
-    mean_pair = 0.5 * (r_plus + r_minus)
-    if normalize:
-        f_mu = safe_ratio(r_plus - r_minus, 2.0 * m - r_plus - r_minus)
-        f_spread = safe_ratio(mean_pair - baseline, m - baseline)
-    else:
-        f_mu = 0.5 * (r_plus - r_minus)
-        f_spread = mean_pair - baseline
+    f_mu = safe_ratio(r_plus - r_minus, 2.0 * m - r_plus - r_minus)
+    f_spread = safe_ratio(0.5 * (r_plus + r_minus) - baseline, m - baseline)
     return f_mu, jnp.maximum(f_spread, min_factor)
 
 
-def baseline_factor(rewards, baseline, m, normalize: bool, min_factor):
-    """Per-sample factor of the baseline updates: r − b (Eq. 12) or (r − b)/(m − b) (Eq. 17)."""
-    advantage = rewards - baseline
-    factor = safe_ratio(advantage, m - baseline) if normalize else advantage
-    return jnp.maximum(factor, min_factor)
+def baseline_factor(rewards, baseline, m, min_factor):
+    """Per-sample factor of the baseline updates, normalised: (r − b)/(m − b) (Eq. 17),
+    floored at ``min_factor``."""
+    return jnp.maximum(safe_ratio(rewards - baseline, m - baseline), min_factor)
 
 
 def moving_average(baseline: Array, value: Array, decay: Array) -> Array:

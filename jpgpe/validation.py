@@ -28,6 +28,16 @@ def as_numbers(name: str, value) -> np.ndarray:
     return arr
 
 
+def scalar(name: str, value) -> float:
+    """A constructor number as a float (per-run values go through ``hyperparams``)."""
+    arr = as_numbers(name, value)
+    if arr.shape != ():
+        raise TypeError(f"{name} must be one number in the constructor, got shape {arr.shape}; "
+                        "pass per-run values as optimize(..., hyperparams=strategy."
+                        f"default_hyperparams()._replace({name}=values))")
+    return float(arr)
+
+
 def positive(name: str, value):
     """Check a real number (or an array of per-run values) is finite and > 0."""
     arr = as_numbers(name, value)

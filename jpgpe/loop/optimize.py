@@ -107,7 +107,7 @@ def optimize(strategy, fitness_fn: Callable[[Array], Array], key, *, num_evaluat
     sign = 1.0 if maximize else -1.0
     hp = checks.with_known_optimum(strategy, checks.per_run_hyperparams(
         strategy, hyperparams, num_runs), known_optimum, sign)
-    dtype = strategy.dtype or jnp.result_type(float)
+    dtype = strategy.dtype
     schedule = checks.schedule(num_evaluations // strategy.population_size, num_log_points)
     progs = programs.programs(strategy, fitness_fn, sign, shard, num_runs, unroll)
     if not progs.checked:
@@ -151,7 +151,7 @@ def first_carry(progs, strategy, key, num_runs, hp, dtype, warm_start, sign):
 def _fingerprint(strategy, progs, key, hp, warm_start, **sizes) -> dict:
     """What a checkpoint must match to be resumed by this call."""
     return dict(
-        strategy=repr(strategy), fitness=progs.fitness.kind, **sizes,
+        format=ckpt.FORMAT, strategy=strategy.fingerprint(), fitness=progs.fitness.kind, **sizes,
         hyperparams={k: [float(x).hex() for x in v] for k, v in zip(hp._fields, hp)},
         key=np.asarray(keys.raw_key(key, sizes["num_runs"])).tolist(),
         warm_start=None if warm_start is None else np.asarray(warm_start.final_key).tolist())

@@ -149,7 +149,7 @@ def optimize_together(strategies: Sequence, fitness_fn: Callable, keys, *,
     num_log_points = validation.positive_int("num_log_points", num_log_points)
     unroll = validation.positive_int("unroll", unroll)
     sign = 1.0 if maximize else -1.0
-    dtype = strategies[0].dtype or jnp.result_type(float)
+    dtype = strategies[0].dtype
     schedule = checks.schedule(num_evaluations // strategies[0].population_size, num_log_points)
 
     progs, hps, carries = [], [], []

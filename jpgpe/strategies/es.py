@@ -10,15 +10,16 @@ the next parents (comma selection: parents never survive). Rewards are maximised
 """
 from __future__ import annotations
 
+import dataclasses
 import math
-from typing import Any, NamedTuple
+from typing import Any, ClassVar, NamedTuple
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-from . import validation
-from .strategy import Strategy
+from .. import validation
+from ..strategy import Strategy, register
 
 Array = jax.Array
 
@@ -57,6 +58,8 @@ class ESAsk(NamedTuple):
     steps: Array
 
 
+@register(label="ES", slug="es", examples={"": dict(num_parents=3, num_offspring=8)})
+@dataclasses.dataclass(frozen=True, repr=False)
 class ES(Strategy):
     """(μ,λ)-ES with self-adaptive step sizes, the paper's evolutionary baseline.
 
@@ -73,34 +76,51 @@ class ES(Strategy):
         (each offspring starts from the mean of all parents, steps from their geometric mean).
     """
 
-    Hyperparams = ESHyperparams
+    Hyperparams: ClassVar[type] = ESHyperparams
 
-    def __init__(self, num_params, init_interval=(-1.0, 1.0), *, num_parents=15,
-                 num_offspring=100, init_step=None, tau_global=None, tau_local=None,
-                 min_step=1e-10, max_step=None, recombination="none", dtype=None):
-        super().__init__(num_params, init_interval, dtype)
-        self.num_parents = validation.positive_int("num_parents", num_parents)
-        self.num_offspring = validation.positive_int("num_offspring", num_offspring)
+    num_params: int
+    init_interval: tuple[float, float] = (-1.0, 1.0)
+    _: dataclasses.KW_ONLY
+    num_parents: int = 15
+    num_offspring: int = 100
+    init_step: float | None = None
+    tau_global: float | None = None
+    tau_local: float | None = None
+    min_step: float = 1e-10
+    max_step: float | None = None
+    recombination: str = "none"
+
+    def __post_init__(self):
+        self._check_base_fields()
+        self._set("num_parents", validation.positive_int("num_parents", self.num_parents))
+        self._set("num_offspring", validation.positive_int("num_offspring", self.num_offspring))
         if self.num_offspring <= self.num_parents:
             raise ValueError(
                 f"a (mu,lambda)-ES needs num_offspring > num_parents, got "
                 f"({self.num_parents},{self.num_offspring})"
             )
-        self.recombination = validation.one_of(
-            "recombination", recombination, {"none", "intermediate"}
-        )
-        self.population_size = self.num_offspring
+        validation.one_of("recombination", self.recombination, {"none", "intermediate"})
+        for name in ("init_step", "tau_global", "tau_local", "min_step", "max_step"):
+            value = getattr(self, name)
+            if value is not None:
+                self._set(name, validation.scalar(name, value))
+        self.check_hyperparams(self.default_hyperparams())
+
+    @property
+    def population_size(self) -> int:
+        return self.num_offspring
+
+    def default_hyperparams(self) -> ESHyperparams:
         low, high = self.init_interval
         n = self.num_params
-        hp = ESHyperparams(
-            init_step=(high - low) / math.sqrt(12.0) if init_step is None else init_step,
-            tau_global=1.0 / math.sqrt(2.0 * n) if tau_global is None else tau_global,
-            tau_local=1.0 / math.sqrt(2.0 * math.sqrt(n)) if tau_local is None else tau_local,
-            min_step=min_step,
-            max_step=10.0 * (high - low) if max_step is None else max_step,
+        given = lambda value, default: default if value is None else value  # noqa: E731
+        return ESHyperparams(
+            init_step=given(self.init_step, (high - low) / math.sqrt(12.0)),
+            tau_global=given(self.tau_global, 1.0 / math.sqrt(2.0 * n)),
+            tau_local=given(self.tau_local, 1.0 / math.sqrt(2.0 * math.sqrt(n))),
+            min_step=self.min_step,
+            max_step=given(self.max_step, 10.0 * (high - low)),
         )
-        self.check_hyperparams(hp)
-        self._default_hyperparams = hp
 
     def _check_hyperparam_values(self, hp):
         validation.positive("init_step", hp.init_step)
@@ -110,10 +130,6 @@ class ES(Strategy):
         validation.positive("max_step", hp.max_step)
         if np.any(np.asarray(hp.min_step) >= np.asarray(hp.max_step)):
             raise ValueError(f"min_step must be < max_step, got {hp.min_step!r} >= {hp.max_step!r}")
-
-    def _describe(self):
-        return {**super()._describe(), "num_parents": self.num_parents,
-                "num_offspring": self.num_offspring, "recombination": self.recombination}
 
     def init(self, key: Array, hyperparams: ESHyperparams | None = None, mean=None) -> ESState:
         """First parents uniform in ``init_interval`` (or all at ``mean``)."""

@@ -1,0 +1,145 @@
+"""Post-step transforms of the mixture, composed after a PGPE-family strategy's update.
+
+A transform is a frozen dataclass with one pure method, ``apply(mixture, strategy)``, that
+returns the mixture after the step; :func:`chain` wraps a strategy so that its ``tell``
+applies the transforms in order::
+
+    strategy = jpgpe.transforms.chain(jpgpe.SysMPGPE(200, (-5.12, 5.12), init_std="interval",
+                                                     sigma_positive_only=False),
+                                      jpgpe.transforms.bound_means(),
+                                      jpgpe.transforms.prune(0.08))
+
+The wrapped strategy is itself a :class:`~jpgpe.strategy.Strategy` (same population, state
+and ask), so ``optimize``, checkpoints and sweeps take it unchanged. Their evidence: the
+minimising study, ``docs/research/minimise-mixture.md``.
+"""
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+
+from . import validation
+from .distributions import Mixture
+from .kernels import tree_select
+from .strategy import Strategy
+
+Array = jax.Array
+
+
+@dataclasses.dataclass(frozen=True)
+class Prune:
+    """π_ik below ``threshold`` set to 0, except each parameter's heaviest component, and
+    every column renormalised: a pruned component is never drawn again, its mass goes to
+    the survivors. (The next step's floor lifts it to ``kernels.MIN_WEIGHT`` before this
+    transform sets it to 0 again.)"""
+
+    threshold: float
+
+    def __post_init__(self):
+        validation.in_unit_interval("threshold", self.threshold)
+        object.__setattr__(self, "threshold", float(self.threshold))
+
+    def apply(self, mixture: Mixture, strategy) -> Mixture:
+        w = mixture.weights
+        keep = (w >= self.threshold) | (w == w.max(-2, keepdims=True))
+        w = jnp.where(keep, w, 0.0)
+        return mixture._replace(weights=w / w.sum(-2, keepdims=True))
+
+
+@dataclasses.dataclass(frozen=True)
+class BoundMeans:
+    """Every component mean clipped into ``(low, high)``; None: the strategy's
+    ``init_interval``. For tasks whose search space is that box (e.g. Rastrigin)."""
+
+    low: float | None = None
+    high: float | None = None
+
+    def apply(self, mixture: Mixture, strategy) -> Mixture:
+        low, high = strategy.init_interval
+        low = low if self.low is None else self.low
+        high = high if self.high is None else self.high
+        return mixture._replace(means=jnp.clip(mixture.means, low, high))
+
+
+def prune(threshold: float) -> Prune:
+    """The :class:`Prune` transform (``threshold`` in [0, 1); 0 prunes nothing)."""
+    return Prune(threshold)
+
+
+def bound_means(low: float | None = None, high: float | None = None) -> BoundMeans:
+    """The :class:`BoundMeans` transform (default bounds: the strategy's ``init_interval``)."""
+    if low is not None and high is not None:
+        validation.interval("bounds", (low, high))
+    return BoundMeans(low, high)
+
+
+@dataclasses.dataclass(frozen=True, repr=False)
+class Transformed(Strategy):
+    """``inner`` with ``transforms`` applied to its mixture after every ``tell``."""
+
+    inner: Strategy
+    transforms: tuple[Any, ...]
+
+    def __post_init__(self):
+        if not hasattr(self.inner, "num_components"):
+            raise TypeError("transforms apply to a PGPE-family strategy (PGPE, SysMPGPE, "
+                            f"MPGPE), got {type(self.inner).__name__}")
+        for t in self.transforms:
+            if not callable(getattr(t, "apply", None)):
+                raise TypeError(f"a transform needs an apply(mixture, strategy) method, got {t!r}")
+        object.__setattr__(self, "transforms", tuple(self.transforms))
+
+    @property
+    def Hyperparams(self):  # noqa: N802 - the protocol's name
+        return self.inner.Hyperparams
+
+    num_params = property(lambda self: self.inner.num_params)
+    init_interval = property(lambda self: self.inner.init_interval)
+    population_size = property(lambda self: self.inner.population_size)
+
+    def default_hyperparams(self):
+        return self.inner.default_hyperparams()
+
+    def check_hyperparams(self, hyperparams) -> None:
+        self.inner.check_hyperparams(hyperparams)
+
+    def init(self, key: Array, hyperparams=None, mean=None):
+        return self.inner.init(key, hyperparams, mean)
+
+    def ask(self, key: Array, state):
+        return self.inner.ask(key, state)
+
+    def center(self, state) -> Array:
+        return self.inner.center(state)
+
+    def sample_axes(self) -> dict[str, int]:
+        return self.inner.sample_axes()
+
+    def ask_state_axes(self, ask_state):
+        return self.inner.ask_state_axes(ask_state)
+
+    def tell(self, state, ask_state, rewards):
+        """The inner update, then each transform on the new mixture (where a reward was
+        finite; otherwise the state stays, as in every ``tell``)."""
+        new = self.inner.tell(state, ask_state, rewards)
+        mixture = new.mixture
+        for t in self.transforms:
+            mixture = t.apply(mixture, self.inner)
+        ok = jnp.any(jnp.isfinite(jnp.asarray(rewards)))
+        return new._replace(mixture=tree_select(ok, mixture, new.mixture))
+
+    def __getattr__(self, name):
+        # the inner strategy's configuration (num_components, num_pairs, lr_mu, ...)
+        if name.startswith("__") or name in ("inner", "transforms"):
+            raise AttributeError(name)
+        return getattr(self.inner, name)
+
+
+def chain(strategy: Strategy, *transforms) -> Transformed:
+    """``strategy`` with ``transforms`` applied in order after every update."""
+    if isinstance(strategy, Transformed):
+        return Transformed(strategy.inner, strategy.transforms + tuple(transforms))
+    return Transformed(strategy, tuple(transforms))
