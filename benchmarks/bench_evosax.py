@@ -9,7 +9,7 @@ floor, jpgpe PGPE, ...), and ratios are medians of the per-repeat ratios.
 Variants:
 
 * ``jpgpe.PGPE``: one Gaussian, symmetric sampling, the paper's normalised updates, at
-  the standard step sizes (:data:`jpgpe.presets.STANDARD_RATES`).
+  the standard step sizes (:data:`experiments.paper.STANDARD_RATES`).
 * ``jpgpe.SysMPGPE``: K = 10 components per parameter, the same step sizes.
 * ``evosax.PGPE``: evosax's defaults (centred-rank fitness shaping, ClipUp on the mean, σ
   change limited to ±20 %); it minimises, so it is given −Rastrigin (the same task,
@@ -26,14 +26,14 @@ from __future__ import annotations
 
 import sys
 
+from experiments import paper
 from experiments.lib import records, tables
-from jpgpe import presets
 
 from benchmarks import common
 
-NUM_PARAMS = presets.FIGURES["fig2"].num_params
-NUM_RUNS = presets.FIGURES["fig2"].runs
-BOX = presets.RASTRIGIN_INTERVAL
+NUM_PARAMS = paper.FIGURES["fig2"].num_params
+NUM_RUNS = paper.FIGURES["fig2"].runs
+BOX = paper.RASTRIGIN_INTERVAL
 
 
 def evosax_scan(n: int, num_updates: int, fitness_fn, unroll: int = 1):

@@ -38,12 +38,12 @@ import time
 
 import numpy as np
 
+from experiments import paper
 from experiments.lib import tables
-from jpgpe import presets
 
 from benchmarks import common
 
-FIG2 = presets.FIGURES["fig2"]
+FIG2 = paper.FIGURES["fig2"]
 NUM_PARAMS = FIG2.num_params
 NUM_RUNS = FIG2.runs
 #: the ES of the paper protocol: (μ, λ) = (15, 100)

@@ -24,12 +24,12 @@ from __future__ import annotations
 
 import time
 
+from experiments import paper
 from experiments.lib import tables
-from jpgpe import presets
 
 from benchmarks import common
 
-FIG2 = presets.FIGURES["fig2"]
+FIG2 = paper.FIGURES["fig2"]
 NAMES = ("PGPE", "SysMPGPE")
 
 

@@ -14,7 +14,7 @@ Every benchmark script in this package:
   ``benchmarks/results/<name>-<backend>.json`` (or ``--out``).
 
 The update the benchmarks time is jpgpe's own (:mod:`jpgpe.loop.steps`); the strategies'
-settings come from :mod:`jpgpe.presets`. Nothing here assumes a CPU: the same scripts run
+settings come from :mod:`experiments.paper`. Nothing here assumes a CPU: the same scripts run
 unchanged on a GPU backend.
 """
 from __future__ import annotations
@@ -97,19 +97,20 @@ def backend() -> str:
 # -- the workload ---------------------------------------------------------------------------
 def strategy(name: str, num_params: int, *, rates: str = "fig2", **kwargs):
     """Strategy ``name`` (any spelling of :func:`jpgpe.presets.algorithm_name`) on
-    Rastrigin's box, K = ``presets.NUM_COMPONENTS``, one pair unless ``num_pairs`` is given.
+    Rastrigin's box, K = ``paper.NUM_COMPONENTS``, one pair unless ``num_pairs`` is given.
 
     ``rates``: ``"fig2"``, the paper's Fig. 2 step sizes (MPGPE at twice PGPE's), or
-    ``"standard"`` (:data:`jpgpe.presets.STANDARD_RATES`, the constructors' defaults).
+    ``"standard"`` (:data:`experiments.paper.STANDARD_RATES`, the constructors' defaults).
     ``kwargs`` go to the constructor (``num_pairs``, the ES population, ...).
     """
     from jpgpe import presets
+    from experiments import paper
 
     name = presets.algorithm_name(name)
-    table = {"fig2": presets.FIGURES["fig2"].rates.get(name, {}),
-             "standard": presets.STANDARD_RATES}[rates]
-    return presets.build(name, num_params, presets.RASTRIGIN_INTERVAL,
-                         **{**presets.rates_for(name, table), **kwargs})
+    table = {"fig2": paper.FIGURES["fig2"].rates.get(name, {}),
+             "standard": paper.STANDARD_RATES}[rates]
+    return paper.build(name, num_params, paper.RASTRIGIN_INTERVAL,
+                         **{**paper.rates_for(name, table), **kwargs})
 
 
 def init_states(strategy, key, num_runs: int):

@@ -22,8 +22,8 @@ import sys
 import tempfile
 from pathlib import Path
 
+from experiments import paper
 from experiments.lib import tables
-from jpgpe import presets
 
 from benchmarks import common
 from benchmarks.bench_evosax import evosax_runs
@@ -56,21 +56,21 @@ def import_commit(commit: str):
 
 
 #: learning rates by name: Fig. 2's, or the standard ones (bench_evosax's)
-RATES = {"fig2": presets.FIG2_RATES, "standard": presets.STANDARD_RATES}
+RATES = {"fig2": paper.FIG2_RATES, "standard": paper.STANDARD_RATES}
 
 
 def make(lib, name, n, rates="fig2"):
     """Strategy ``name`` of the package ``lib`` (this jpgpe or an older one), one pair.
 
-    The constructor is ``lib``'s own (an old version may have no :mod:`jpgpe.presets`);
-    the settings are this version's presets.
+    The constructor is ``lib``'s own (an old version may lack today's options);
+    the settings are the paper's (:mod:`experiments.paper`).
     """
-    kwargs = dict(num_pairs=1, **presets.rates_for(name, RATES[rates]))
+    kwargs = dict(num_pairs=1, **paper.rates_for(name, RATES[rates]))
     if name == "SysMPGPE":
-        kwargs["num_components"] = presets.NUM_COMPONENTS
+        kwargs["num_components"] = paper.NUM_COMPONENTS
     elif name != "PGPE":
         raise ValueError(name)
-    return getattr(lib, name)(n, presets.RASTRIGIN_INTERVAL, **kwargs)
+    return getattr(lib, name)(n, paper.RASTRIGIN_INTERVAL, **kwargs)
 
 
 def main(argv=None):
@@ -78,8 +78,8 @@ def main(argv=None):
     p.add_argument("--base", default="HEAD",
                    help="commit to compare with (default HEAD), or a jpgpe-<sha>.tar from git archive")
     p.add_argument("--updates", type=int, default=None, help="updates per timing (default 5000; --quick 200)")
-    p.add_argument("--runs", type=int, default=presets.FIGURES["fig2"].runs)
-    p.add_argument("--dim", type=int, default=presets.FIGURES["fig2"].num_params)
+    p.add_argument("--runs", type=int, default=paper.FIGURES["fig2"].runs)
+    p.add_argument("--dim", type=int, default=paper.FIGURES["fig2"].num_params)
     p.add_argument("--strategies", default="PGPE,SysMPGPE")
     p.add_argument("--no-evosax", action="store_true")
     p.add_argument("--rates", choices=sorted(RATES), default="fig2",

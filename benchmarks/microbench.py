@@ -29,12 +29,12 @@ from __future__ import annotations
 
 import contextlib
 
+from experiments import paper
 from experiments.lib import tables
-from jpgpe import presets
 
 from benchmarks import common
 
-RUNS, N, K = presets.FIGURES["fig2"].runs, presets.FIGURES["fig2"].num_params, presets.NUM_COMPONENTS
+RUNS, N, K = paper.FIGURES["fig2"].runs, paper.FIGURES["fig2"].num_params, paper.NUM_COMPONENTS
 
 
 def _scan(piece, updates):

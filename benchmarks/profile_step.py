@@ -45,13 +45,13 @@ from __future__ import annotations
 
 import re
 
+from experiments import paper
 from experiments.lib import tables
-from jpgpe import presets
 
 from benchmarks import common
 
-NUM_PARAMS = presets.FIGURES["fig2"].num_params
-NUM_RUNS = presets.FIGURES["fig2"].runs
+NUM_PARAMS = paper.FIGURES["fig2"].num_params
+NUM_RUNS = paper.FIGURES["fig2"].runs
 
 
 def make_pieces(s, fitness_fn, updates, runs, key):

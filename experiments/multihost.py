@@ -39,6 +39,7 @@ from pathlib import Path
 
 from jpgpe import presets
 
+from experiments import paper
 from experiments.lib.cli import SHARD_CHOICES
 from experiments.lib.records import RESULTS_ROOT
 
@@ -106,7 +107,7 @@ def init_distributed(args) -> None:
 def make_strategy(args):
     """``--strategy`` at Fig. 2's step sizes, n = ``--dim`` (``--pairs`` for PGPE and
     SyS-MPGPE; MPGPE takes one sample per update, the ES its population (15, 100))."""
-    fig = presets.FIGURES["fig2"]
+    fig = paper.FIGURES["fig2"]
     if args.strategy == "ES":
         mu, lam = ES_POPULATION
         return fig.strategy("ES", num_params=args.dim, num_parents=mu, num_offspring=lam)

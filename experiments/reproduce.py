@@ -24,8 +24,7 @@ import time
 import traceback
 from pathlib import Path
 
-from jpgpe import presets
-
+from experiments import paper
 from experiments.lib import cli, jobs, records, tables
 
 #: figure -> the module that makes it
@@ -47,12 +46,12 @@ def experiment_of(fig: str) -> str:
 
 
 def _rates(name: str, fig: str) -> str:
-    r = presets.FIGURES[fig].rates[name]
+    r = paper.FIGURES[fig].rates[name]
     return f"{r['lr_mu']:g}/{r['lr_pi']:g}"
 
 
 def _es_range() -> str:
-    (mu0, lam0), (mu1, lam1) = presets.ES_POPULATIONS[0], presets.ES_POPULATIONS[-1]
+    (mu0, lam0), (mu1, lam1) = paper.ES_POPULATIONS[0], paper.ES_POPULATIONS[-1]
     return f"({mu0},{lam0})..({mu1},{lam1})"
 
 

@@ -56,6 +56,7 @@ import numpy as np
 
 from jpgpe import presets
 
+from experiments import paper
 from experiments.lib import cli, plots, records, tables
 from experiments.lib.runs import save_run
 
@@ -68,9 +69,9 @@ SWEPT = {"SysMPGPE": ("lr_mu", "lr_sigma", "lr_pi", "baseline_decay"),
          "MPGPE": ("lr_mu", "lr_sigma", "lr_pi", "baseline_decay"),
          "PGPE": ("lr_mu", "lr_sigma", "baseline_decay")}
 HP_NAMES = ("lr_mu", "lr_sigma", "lr_pi", "baseline_decay")
-DEFAULTS = dict(algorithms="SysMPGPE,PGPE", lr_mu=f"{presets.STANDARD_RATES['lr_mu']:g}",
+DEFAULTS = dict(algorithms="SysMPGPE,PGPE", lr_mu=f"{paper.STANDARD_RATES['lr_mu']:g}",
                 lr_sigma=None, lr_pi=None, baseline_decay="0.9", dims="20", seeds="0",
-                task="rastrigin-max", components=presets.NUM_COMPONENTS, pairs=1,
+                task="rastrigin-max", components=paper.NUM_COMPONENTS, pairs=1,
                 checkpoint_every=10)
 QUICK = dict(runs=2, evaluations=2000, log_points=20, dims="10", seeds="0,1",
              lr_mu="0.05,0.2")
@@ -315,7 +316,7 @@ def groups_of(spec: dict) -> list[dict]:
 def make_strategy(algorithm: str, dims: int, spec: dict):
     """A group's strategy (its step sizes are per-run hyperparameters, set elsewhere)."""
     mixture = {} if algorithm == "PGPE" else {"num_components": spec["components"]}
-    return presets.build(algorithm, dims, presets.RASTRIGIN_INTERVAL, num_pairs=spec["pairs"],
+    return paper.build(algorithm, dims, paper.RASTRIGIN_INTERVAL, num_pairs=spec["pairs"],
                          **mixture)
 
 

@@ -96,14 +96,14 @@ def test_scan_and_chunk_loops_do_the_same_updates():
 
 
 def test_strategies_take_the_presets():
-    from jpgpe import presets
+    from experiments import paper
 
     s = common.strategy("SysMPGPE", 5)
-    assert s.num_components == presets.NUM_COMPONENTS and s.num_pairs == 1
-    assert s.init_interval == presets.RASTRIGIN_INTERVAL
+    assert s.num_components == paper.NUM_COMPONENTS and s.num_pairs == 1
+    assert s.init_interval == paper.RASTRIGIN_INTERVAL
     hp = s.default_hyperparams()
-    assert (hp.lr_mu, hp.lr_sigma, hp.lr_pi) == tuple(presets.FIG2_RATES.values())
-    assert common.strategy("MPGPE", 5).default_hyperparams().lr_mu == presets.FIG2_MPGPE_RATES["lr_mu"]
+    assert (hp.lr_mu, hp.lr_sigma, hp.lr_pi) == tuple(paper.FIG2_RATES.values())
+    assert common.strategy("MPGPE", 5).default_hyperparams().lr_mu == paper.FIG2_MPGPE_RATES["lr_mu"]
     assert common.strategy("PGPE", 5, rates="standard", num_pairs=3).population_size == 6
 
 
@@ -161,7 +161,7 @@ def test_scaling_runs_each_device_count_in_its_own_process(tmp_path):
 
 
 def test_compare_versions_against_head(tmp_path):
-    from jpgpe import presets
+    from experiments import paper
 
     if subprocess.run(["git", "-C", str(ROOT), "rev-parse", "HEAD"],
                       capture_output=True).returncode != 0:
@@ -171,7 +171,7 @@ def test_compare_versions_against_head(tmp_path):
                   "--repeats", "2")
     _finite_ratio(data["ratios"]["PGPE: new / base"])
     assert {r["variant"] for r in data["rows"]} == {"PGPE new", f"PGPE base {data['config']['base_commit']}"}
-    assert data["config"]["rates"] == dict(presets.FIG2_RATES)
+    assert data["config"]["rates"] == dict(paper.FIG2_RATES)
 
 
 def test_run_all_names_modules_that_exist():

@@ -203,19 +203,17 @@ def test_a_strategy_keeps_its_dtype(make):
 @pytest.mark.parametrize("name", ["PGPE", "SysMPGPE", "MPGPE"])
 def test_the_paper_protocol_keeps_the_papers_factor_floor(name):
     """The constructors' default has no floor with symmetric sampling (−1 with baseline
-    sampling); presets.build (every figure) keeps the author's −1 unless asked otherwise,
-    and no floor without normalisation."""
+    sampling); paper.build (every figure) keeps the author's −1 unless asked otherwise."""
     from jpgpe import presets
+    from experiments import paper
 
     default = presets.ALGORITHMS[name](3).default_hyperparams().min_factor
     assert default == (-1.0 if name == "MPGPE" else -math.inf)
     assert jpgpe.PGPE(3, sampling="baseline").default_hyperparams().min_factor == -1.0
     assert np.isneginf(jpgpe.PGPE(3, sampling="baseline", normalize=False)
                        .default_hyperparams().min_factor)
-    paper = presets.build(name, 3, (-1.0, 1.0))
-    assert paper.default_hyperparams().min_factor == presets.PAPER_MIN_FACTOR == -1.0
-    assert presets.build(name, 3, (-1.0, 1.0), min_factor=-0.5).default_hyperparams().min_factor == -0.5
-    assert np.isneginf(presets.build(name, 3, (-1.0, 1.0), normalize=False)
-                       .default_hyperparams().min_factor)
-    fig = presets.FIGURES["fig2"].strategy(name, num_params=3)
+    built = paper.build(name, 3, (-1.0, 1.0))
+    assert built.default_hyperparams().min_factor == paper.PAPER_MIN_FACTOR == -1.0
+    assert paper.build(name, 3, (-1.0, 1.0), min_factor=-0.5).default_hyperparams().min_factor == -0.5
+    fig = paper.FIGURES["fig2"].strategy(name, num_params=3)
     assert fig.default_hyperparams().min_factor == -1.0

@@ -2,7 +2,7 @@
 
 Each figure runs in-process with tiny sizes; the test reads back what it wrote and checks
 shapes, finite values and run counts, the manifest, and that the PNGs are PNGs. Also: the
-figures take the paper's settings from jpgpe.presets, reproduce's figure table names exactly
+figures take the paper's settings from experiments.paper, reproduce's figure table names exactly
 the modules in experiments/figures/, and nothing under experiments/, tests/ or notebooks/
 edits sys.path. One small statistical check: SyS-MPGPE ahead of PGPE when maximising a 20-D
 Rastrigin.
@@ -17,8 +17,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from jpgpe import presets
-
+from experiments import paper
 from experiments.lib import runs
 
 REPO = Path(__file__).resolve().parent.parent
@@ -101,18 +100,18 @@ def test_fig2_quick(tmp_path):
     _check_manifest(out, "fig2", "fig2_rastrigin_max")
 
 
-def test_fig2_takes_the_paper_settings_from_presets(tmp_path):
-    """Defaults are the presets' values; the strategies are the presets' strategies."""
+def test_fig2_takes_the_paper_settings_from_paper(tmp_path):
+    """Defaults are the paper module's values; the strategies are its strategies."""
     from experiments.figures import fig2_rastrigin_max as fig2
     from experiments.lib import cli
 
-    fig = presets.FIGURES["fig2"]
+    fig = paper.FIGURES["fig2"]
     args = cli.parse_args(fig2.build_parser(), ["--out", str(tmp_path)],
                           defaults=dict(dims=fig.num_params))
     assert (args.runs, args.evaluations, args.log_points) == (100, 200_000, 200)
-    assert (args.lr, args.lr_pi) == (presets.FIG2_RATES["lr_mu"], presets.FIG2_RATES["lr_pi"])
-    assert args.mpgpe_lr == presets.FIG2_MPGPE_RATES["lr_mu"] == 2 * args.lr
-    assert args.components == presets.NUM_COMPONENTS and args.dims == 200
+    assert (args.lr, args.lr_pi) == (paper.FIG2_RATES["lr_mu"], paper.FIG2_RATES["lr_pi"])
+    assert args.mpgpe_lr == paper.FIG2_MPGPE_RATES["lr_mu"] == 2 * args.lr
+    assert args.components == paper.NUM_COMPONENTS and args.dims == 200
     for name in fig2.ALGORITHMS:
         ours, theirs = fig2.make_strategy(args, name), fig.strategy(name)
         assert repr(ours) == repr(theirs)
@@ -188,11 +187,11 @@ def test_fig6_quick(tmp_path):
     out = tmp_path / "fig6"
     res = fig6.main(["--quick", "--no-progress", "--out", str(out)])
     dims = [r["dims"] for r in res["rows"]]
-    assert dims == list(presets.FIGURES["fig6"].quick["dims"]) == [5, 10, 20]
+    assert dims == list(paper.FIGURES["fig6"].quick["dims"]) == [5, 10, 20]
     for r in res["rows"]:
         c, s = _check_run(out, f"n{r['dims']}", 4, max_points=50)
         assert s["dims"] == r["dims"] and c["evaluations"][-1] <= r["budget"]
-        assert s["lr_mu"] == pytest.approx(presets.fig6_rates(r["dims"])["lr_mu"])
+        assert s["lr_mu"] == pytest.approx(paper.fig6_rates(r["dims"])["lr_mu"])
     summary = json.loads((out / "summary.json").read_text())
     assert "growth_per_10x_dims" in summary
     _check_png(out / "fig6.png")
@@ -205,7 +204,7 @@ def test_fig6_rates_halve_per_decade_and_budget_grows():
 
     for n, (lr, lr_pi) in ((20, (0.025, 0.0125)), (200, (0.0125, 0.00625)),
                            (2000, (0.00625, 0.003125))):
-        assert presets.fig6_rates(n) == pytest.approx(
+        assert paper.fig6_rates(n) == pytest.approx(
             {"lr_mu": lr, "lr_sigma": lr, "lr_pi": lr_pi})
     assert fig6.budget(2000, 400_000, 8.0) == 3_200_000
     assert fig6.budget(20, 400_000, 8.0) == 50_000
@@ -233,13 +232,13 @@ def test_reproduce_table_names_exactly_the_figure_modules():
     modules = {f"experiments.figures.{p.stem}" for p in folder.glob("*.py")
                if not p.name.startswith("_")}
     assert set(reproduce.FIGURES.values()) == modules
-    assert sorted(reproduce.FIGURES) == sorted(presets.FIGURES) == [f"fig{i}" for i in range(2, 9)]
+    assert sorted(reproduce.FIGURES) == sorted(paper.FIGURES) == [f"fig{i}" for i in range(2, 9)]
     for fig, module in reproduce.FIGURES.items():
         assert module.rsplit(".", 1)[1].startswith(f"{fig}_")
     for fig in reproduce.RASTRIGIN_FIGURES:  # the pendulum figures may need MuJoCo
         mod = importlib.import_module(reproduce.FIGURES[fig])
         assert mod.EXPERIMENT == reproduce.experiment_of(fig) and callable(mod.main)
-        assert mod.FIGURE is presets.FIGURES[fig]
+        assert mod.FIGURE is paper.FIGURES[fig]
 
 
 def test_reproduce_refuses_unknown_figures(capsys):
@@ -307,7 +306,7 @@ def test_sys_mpgpe_ahead_of_pgpe_when_maximising():
     from jpgpe.tasks import rastrigin as ras
 
     n, runs_, evals = 20, 8, 10_000
-    fig = presets.FIGURES["fig4"]  # the standard step sizes
+    fig = paper.FIGURES["fig4"]  # the standard step sizes
     finals = {}
     for i, name in enumerate(("SysMPGPE", "PGPE")):
         res = jpgpe.optimize(fig.strategy(name, num_params=n), ras.rastrigin,

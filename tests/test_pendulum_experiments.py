@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from jpgpe import presets
+from experiments import paper
 
 ROOT = Path(__file__).resolve().parent.parent
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
@@ -73,9 +73,9 @@ def test_fig7_quick(tmp_path):
                 assert np.all(np.diff(z["best_so_far"], axis=1) >= 0)
     big = json.loads((tmp_path / "big_pgpe.json").read_text())
     assert big["population_size"] == 2 * big["num_pairs"] == 40
-    assert big["lr_mu"] == presets.FIG7_RATES["lr_mu"]
-    assert big["lr_sigma"] == presets.FIG7_RATES["lr_sigma"]
-    assert summary["meta"]["balance_threshold"] == presets.BALANCE_FRACTION * 200
+    assert big["lr_mu"] == paper.FIG7_RATES["lr_mu"]
+    assert big["lr_sigma"] == paper.FIG7_RATES["lr_sigma"]
+    assert summary["meta"]["balance_threshold"] == paper.BALANCE_FRACTION * 200
     _check_manifest(tmp_path, "fig7", "fig7_pendulum")
 
 

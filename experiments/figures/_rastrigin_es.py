@@ -22,6 +22,7 @@ import time
 
 from jpgpe import presets
 
+from experiments import paper
 from experiments.lib import cli, plots, records, runs, tables
 
 #: the final run sets, in the order of their keys
@@ -55,10 +56,10 @@ def population_list(value) -> list[tuple[int, int]]:
 def _recombinations(parser, value) -> list[str]:
     items = ([t.strip() for t in value.split(",") if t.strip()] if isinstance(value, str)
              else list(value))
-    bad = [t for t in items if t not in presets.ES_RECOMBINATIONS]
+    bad = [t for t in items if t not in paper.ES_RECOMBINATIONS]
     if bad or not items:
         parser.error(f"--es-recombination: unknown {bad or value!r}; use "
-                     f"{', '.join(presets.ES_RECOMBINATIONS)}")
+                     f"{', '.join(paper.ES_RECOMBINATIONS)}")
     return items
 
 
@@ -79,7 +80,7 @@ def _text(pops) -> str:
     return ",".join(f"{mu}:{lam}" for mu, lam in pops)
 
 
-def build_parser(figure: presets.Figure, experiment: str, doc: str, module: str):
+def build_parser(figure: paper.Figure, experiment: str, doc: str, module: str):
     rates = figure.rates["SysMPGPE"]
     p = cli.figure_parser(figure, experiment, doc, module=module)
     cli.add_dims_option(p, figure)
@@ -92,7 +93,7 @@ def build_parser(figure: presets.Figure, experiment: str, doc: str, module: str)
                    help=f"ES (mu, lambda) settings searched (default "
                         f"{_text(figure.options['es_populations'])})")
     p.add_argument("--es-recombination", default=None,
-                   help=f"ES recombinations searched: {', '.join(presets.ES_RECOMBINATIONS)} "
+                   help=f"ES recombinations searched: {', '.join(paper.ES_RECOMBINATIONS)} "
                         "(default all)")
     p.add_argument("--search-runs", type=cli.positive_int, default=None,
                    help=f"runs per ES setting in the search "
@@ -108,7 +109,7 @@ def build_parser(figure: presets.Figure, experiment: str, doc: str, module: str)
     return p
 
 
-def parse(figure: presets.Figure, experiment: str, doc: str, module: str, argv):
+def parse(figure: paper.Figure, experiment: str, doc: str, module: str, argv):
     """The parsed command line, with ``populations``, ``recombinations`` and ``fixed_es``."""
     parser = build_parser(figure, experiment, doc, module)
     args = cli.parse_args(parser, argv, quick=figure.quick,
@@ -222,7 +223,7 @@ def _context(args, figure) -> dict:
             "fold": lambda i: jax.random.fold_in(key, i)}
 
 
-def run(argv=None, *, figure: presets.Figure, experiment: str, doc: str, module: str) -> dict:
+def run(argv=None, *, figure: paper.Figure, experiment: str, doc: str, module: str) -> dict:
     """One of the two figures, end to end (see the module docstring); returns its rows."""
     args = parse(figure, experiment, doc, module, argv)
     ctx = _context(args, figure)

@@ -15,10 +15,11 @@ from __future__ import annotations
 
 from jpgpe import presets
 
+from experiments import paper
 from experiments.lib import cli, plots, records, runs, tables
 
 EXPERIMENT = "fig2_rastrigin_max"
-FIGURE = presets.FIGURES["fig2"]
+FIGURE = paper.FIGURES["fig2"]
 #: the algorithms in the order of their keys (run set i uses fold_in(key, i))
 ALGORITHMS = ("SysMPGPE", "PGPE", "MPGPE")
 

@@ -12,12 +12,11 @@ The ES search, the options and the files are those of
 """
 from __future__ import annotations
 
-from jpgpe import presets
-
+from experiments import paper
 from experiments.figures import _rastrigin_es
 
 EXPERIMENT = "fig3_rastrigin_min"
-FIGURE = presets.FIGURES["fig3"]
+FIGURE = paper.FIGURES["fig3"]
 
 
 def main(argv=None) -> dict:

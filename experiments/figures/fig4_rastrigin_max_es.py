@@ -12,12 +12,11 @@ The ES search, the options and the files are those of
 """
 from __future__ import annotations
 
-from jpgpe import presets
-
+from experiments import paper
 from experiments.figures import _rastrigin_es
 
 EXPERIMENT = "fig4_rastrigin_max_es"
-FIGURE = presets.FIGURES["fig4"]
+FIGURE = paper.FIGURES["fig4"]
 
 
 def main(argv=None) -> dict:

@@ -17,10 +17,11 @@ import numpy as np
 
 from jpgpe import presets
 
+from experiments import paper
 from experiments.lib import cli, plots, records, runs, tables
 
 EXPERIMENT = "fig5_meta_params"
-FIGURE = presets.FIGURES["fig5"]
+FIGURE = paper.FIGURES["fig5"]
 
 
 def _csv(values) -> str:
@@ -32,11 +33,11 @@ def build_parser():
     cli.add_dims_option(p, FIGURE)
     p.add_argument("--lr", default=None,
                    help=f"alpha_mu = alpha_sigma values, comma-separated "
-                        f"(default {_csv(presets.FIG5_LRS)})")
+                        f"(default {_csv(paper.FIG5_LRS)})")
     p.add_argument("--lr-pi", default=None,
                    help="alpha_pi values, comma-separated; relative to alpha_mu (alpha_pi = "
                         "value * alpha_mu) unless --pi-absolute (default "
-                        f"{_csv(presets.FIG5_PI_RATIOS)}, the paper's ratio)")
+                        f"{_csv(paper.FIG5_PI_RATIOS)}, the paper's ratio)")
     p.add_argument("--pi-absolute", action="store_true",
                    help="--lr-pi values are absolute step sizes")
     cli.add_mixture_options(p, init_std=False)
@@ -87,7 +88,7 @@ def main(argv=None) -> dict:
     lr_mu = np.repeat([s[0] for s in settings], args.runs)
     lr_pi = np.repeat([s[1] for s in settings], args.runs)
     # the step sizes are per-run hyperparameters: the constructor's are replaced
-    strategy = presets.build("SysMPGPE", n, FIGURE.interval, num_components=args.components)
+    strategy = paper.build("SysMPGPE", n, FIGURE.interval, num_components=args.components)
     hp = strategy.default_hyperparams()._replace(
         lr_mu=jnp.asarray(lr_mu), lr_sigma=jnp.asarray(lr_mu), lr_pi=jnp.asarray(lr_pi))
     threshold = ras.reach_threshold(n, maximize=True)

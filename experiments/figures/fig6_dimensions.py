@@ -4,7 +4,7 @@ Paper: meta-parameters halved per factor 10 of n (alpha_mu = alpha_sigma = 0.025
 alpha_pi = 0.0125 at 20-D, ..., 0.00625 / 0.003125 at 2000-D); the evaluations needed to
 converge grow about 6.5x per 10x dimensions (sublinearly).
 
-Here the step sizes are ``jpgpe.presets.fig6_rates(n, --lr20)``: alpha_mu(n) = --lr20 *
+Here the step sizes are ``experiments.paper.fig6_rates(n, --lr20)``: alpha_mu(n) = --lr20 *
 0.5 ** log10(n / 20) and alpha_pi = alpha_mu / 2 (any n, so points between the decades work
 too). "Converged" = reached a global maximum, defined once for all figures: the best sample
 so far is >= 99.9 % of n * MAX_1D. The budget per run is --evaluations at 200-D, scaled by
@@ -25,10 +25,11 @@ import numpy as np
 
 from jpgpe import presets
 
+from experiments import paper
 from experiments.lib import cli, plots, records, runs, tables
 
 EXPERIMENT = "fig6_dimensions"
-FIGURE = presets.FIGURES["fig6"]
+FIGURE = paper.FIGURES["fig6"]
 PAPER_GROWTH = 6.5  # evaluations to converge per 10x dimensions, read off the paper's Fig. 6
 
 
@@ -81,7 +82,7 @@ def run_dimension(args, n: int, key, meta):
     import jax
     from jpgpe.tasks import rastrigin as ras
 
-    rates = presets.fig6_rates(n, args.lr20)
+    rates = paper.fig6_rates(n, args.lr20)
     lr, lr_pi = rates["lr_mu"], rates["lr_pi"]
     strategy = FIGURE.strategy("SysMPGPE", num_params=n, num_components=args.components,
                                **rates)

@@ -8,7 +8,7 @@ side in one ``jpgpe.optimize_together`` call (each gets the result ``optimize`` 
 * ``big``: the same learning rates with ``--big-pairs`` pairs per update (the gradient estimate
   is the mean over pairs), ``--big-evaluations`` per run.
 
-A run *balances* when its return is at least ``jpgpe.presets.BALANCE_FRACTION`` x T (a
+A run *balances* when its return is at least ``experiments.paper.BALANCE_FRACTION`` x T (a
 quarter of the episode, 500 of 2000 steps in the zone). Why a quarter: pure spinning visits
 the zone only briefly on each turn and scores far less, while the best swing-up-and-balance
 controllers a linear policy can reach score well above it
@@ -33,10 +33,11 @@ import numpy as np
 
 from jpgpe import presets
 
+from experiments import paper
 from experiments.lib import cli, plots, records, runs, tables
 
 EXPERIMENT = "fig7_pendulum"
-FIGURE = presets.FIGURES["fig7"]
+FIGURE = paper.FIGURES["fig7"]
 #: the algorithms in the order of their keys (run set i of a protocol uses fold_in(key, i))
 ALGORITHMS = ("SysMPGPE", "PGPE")
 PROTOCOLS = ("paper", "big")
@@ -105,8 +106,8 @@ def run_protocol(args, proto, pairs, evaluations, task, meta, key, lr_scale=1.0)
     """Both algorithms under one protocol: name -> summary, and name -> result."""
     import jax
 
-    threshold = presets.BALANCE_FRACTION * task.num_steps
-    lr = {k: v * lr_scale for k, v in presets.FIG7_RATES.items()}
+    threshold = paper.BALANCE_FRACTION * task.num_steps
+    lr = {k: v * lr_scale for k, v in paper.FIG7_RATES.items()}
     strategies = [FIGURE.strategy(name, num_pairs=pairs, **lr) for name in ALGORITHMS]
     stems = [f"{proto}_{presets.slug(name)}" for name in ALGORITHMS]
     done = runs.run_together_and_save(
@@ -147,7 +148,7 @@ def make_task(args):
                                   "num_steps": task.num_steps, "dt": task.dt,
                                   "simulator": task.simulator, "dtype": task.dtype.name,
                                   "velocity_scale": task.velocity_scale},
-                            balance_threshold=presets.BALANCE_FRACTION * task.num_steps)
+                            balance_threshold=paper.BALANCE_FRACTION * task.num_steps)
     return task, meta
 
 
@@ -177,7 +178,7 @@ def main(argv=None):
             {presets.label(k): v for k, v in results.items()},
             keys=("center_reward", "best_so_far", "mean_reward"),
             title=f"pendulum, {pairs} pair(s)/update", ylabel="return (steps in zone)",
-            hline=presets.BALANCE_FRACTION * task.num_steps, hline_label="balancing threshold")
+            hline=paper.BALANCE_FRACTION * task.num_steps, hline_label="balancing threshold")
         rows += [table_row(proto, name, pairs, s) for name, s in summaries.items()]
     tables.print_table(rows, title="Fig. 7: balancing vs spinning")
     records.write_json(args.out / "summary.json",

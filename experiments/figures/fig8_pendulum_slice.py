@@ -18,12 +18,11 @@ import time
 
 import numpy as np
 
-from jpgpe import presets
-
+from experiments import paper
 from experiments.lib import cli, plots, records, tables
 
 EXPERIMENT = "fig8_pendulum_slice"
-FIGURE = presets.FIGURES["fig8"]
+FIGURE = paper.FIGURES["fig8"]
 
 
 def build_parser():
@@ -67,7 +66,7 @@ def summarize_slice(args, task, ret, axis, wall) -> dict:
     """The slice's statistics: optima (balancing and spinning), quantiles, symmetry."""
     n = args.grid
     w_angle, w_bias = np.meshgrid(axis, axis)
-    threshold = presets.BALANCE_FRACTION * task.num_steps
+    threshold = paper.BALANCE_FRACTION * task.num_steps
     bal = ret >= threshold
     ib = np.unravel_index(np.argmax(ret), ret.shape)
     spin_ret = np.where(bal, -np.inf, ret)

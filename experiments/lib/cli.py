@@ -19,6 +19,8 @@ from typing import Any, Mapping, Sequence
 
 from jpgpe import presets
 
+from experiments import paper
+
 from . import records
 
 #: values of --shard: ``jpgpe.optimize``'s ``shard`` layouts, "none" for one device
@@ -165,14 +167,14 @@ def use_compile_cache(folder: Path | str | None) -> None:
     jax.config.update("jax_persistent_cache_min_entry_size_bytes", -1)
 
 
-def figure_parser(figure: presets.Figure, experiment: str, description: str | None, *,
+def figure_parser(figure: paper.Figure, experiment: str, description: str | None, *,
                   module: str) -> argparse.ArgumentParser:
     """:func:`make_parser` with a figure's paper-size runs, evaluations and log points."""
     return make_parser(experiment, description, module=module, runs=figure.runs,
                        evaluations=figure.evaluations, log_points=figure.log_points)
 
 
-def add_dims_option(parser: argparse.ArgumentParser, figure: presets.Figure) -> None:
+def add_dims_option(parser: argparse.ArgumentParser, figure: paper.Figure) -> None:
     """``--dims``: the Rastrigin dimension n (the figure's, or its --quick size)."""
     parser.add_argument("--dims", type=positive_int, default=None,
                         help=f"Rastrigin dimension n (default {figure.num_params}; "
@@ -185,9 +187,9 @@ def add_mixture_options(parser: argparse.ArgumentParser, *, init_std: bool = Tru
         parser.add_argument("--init-std", type=positive_float, default=None,
                             help="initial sigma of every mixture component (default: the "
                                  "library's near-uniform mixture, width / (K sqrt 2))")
-    parser.add_argument("--components", type=positive_int, default=presets.NUM_COMPONENTS,
+    parser.add_argument("--components", type=positive_int, default=paper.NUM_COMPONENTS,
                         help=f"Gaussians per parameter of the mixtures (default "
-                             f"{presets.NUM_COMPONENTS})")
+                             f"{paper.NUM_COMPONENTS})")
 
 
 def parse_args(parser: argparse.ArgumentParser, argv: Sequence[str] | None = None, *,

@@ -37,11 +37,11 @@ def main(argv=None):
     import jax
 
     import jpgpe
-    from jpgpe import presets
+    from experiments import paper
 
     rows = {}
     for name, rates in SETTINGS.items():
-        s = jpgpe.SysMPGPE(30, (-5.0, 5.0), min_factor=presets.PAPER_MIN_FACTOR, **rates)
+        s = jpgpe.SysMPGPE(30, (-5.0, 5.0), min_factor=paper.PAPER_MIN_FACTOR, **rates)
         r = jpgpe.optimize(s, ackley, jax.random.key(args.seed), num_evaluations=args.evals,
                            num_runs=args.runs, maximize=False, progress=False)
         rows[name] = r

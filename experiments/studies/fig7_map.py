@@ -30,9 +30,9 @@ from pathlib import Path
 
 import numpy as np
 
-from jpgpe import presets
 from jpgpe.tasks.pendulum.physics import torque_limit
 
+from experiments import paper
 from experiments.lib import cli, records
 from experiments.studies import fig7_map_report as report
 
@@ -112,8 +112,8 @@ def strategy_of(name: str, k: int):
     import jax.numpy as jnp
 
     extra = {} if name == "PGPE" else {"num_components": k}
-    return presets.build(name, 3, presets.PENDULUM_INTERVAL, num_pairs=1, dtype=jnp.float32,
-                         **presets.rates_for(name, presets.FIG7_RATES), **extra)
+    return paper.build(name, 3, paper.PENDULUM_INTERVAL, num_pairs=1, dtype=jnp.float32,
+                         **paper.rates_for(name, paper.FIG7_RATES), **extra)
 
 
 def main(argv=None):
@@ -140,7 +140,7 @@ def main(argv=None):
     if args.quick:  # short episodes, same code
         variants = [dict(v, num_steps=v["num_steps"] // 25) for v in variants]
     meta = records.metadata(args, variants=variants, algorithms=ALGORITHMS,
-                            rates=dict(presets.FIG7_RATES))
+                            rates=dict(paper.FIG7_RATES))
     t0 = time.perf_counter()
     arrays, timing = run.run_map(variants, ALGORITHMS, strategy_of, args)
     meta["timing"] = {**timing, "total_s": time.perf_counter() - t0}

@@ -5,7 +5,7 @@ maximum reward received so far if it is not". For Rastrigin the optimum is known
 (n · 40.35329 when maximising, 0 when minimising, i.e. a maximum reward of −0), while the
 figures use jpgpe's default, the best reward seen so far. This study reruns the
 PGPE-family curves of Figs. 2, 3 and 4 with m = the known optimum, same seeds, budgets and
-step sizes (``jpgpe.presets.FIGURES``), so the two readings of the paper can be compared
+step sizes (``experiments.paper.FIGURES``), so the two readings of the paper can be compared
 side by side (the ES needs no m).
 
 Writes to ``--out``/``fig<N>/``: one ``<algorithm>.{npz,csv,json}`` per algorithm, a
@@ -19,13 +19,14 @@ from __future__ import annotations
 
 from jpgpe import presets
 
+from experiments import paper
 from experiments.lib import cli, plots, records, runs, tables
 
 EXPERIMENT = "known_max_variant"
 #: figure number -> its algorithms, in the order of their keys (run set i: fold_in(key, i))
 ALGORITHMS = {2: ("SysMPGPE", "PGPE", "MPGPE"), 3: ("SysMPGPE", "PGPE"),
               4: ("SysMPGPE", "PGPE")}
-SIZES = presets.FIGURES["fig2"]  # Figs. 2-4 share n, runs and budget
+SIZES = paper.FIGURES["fig2"]  # Figs. 2-4 share n, runs and budget
 
 
 def build_parser():
@@ -40,7 +41,7 @@ def run_figure(args, number: int, key) -> list[dict]:
     import jax
     from jpgpe.tasks import rastrigin as ras
 
-    fig = presets.FIGURES[f"fig{number}"]
+    fig = paper.FIGURES[f"fig{number}"]
     n, maximize = args.dims, fig.maximize
     goal = "maximise" if maximize else "minimise"
     # m in the strategy's (maximised) reward units: the optimum, negated when minimising

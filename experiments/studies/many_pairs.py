@@ -23,9 +23,9 @@ import time
 
 import numpy as np
 
-from jpgpe import presets
 from jpgpe.mixture_pgpe import PAIR_RULES
 
+from experiments import paper
 from experiments.lib import cli, records
 from experiments.studies import fig7_map, many_pairs_report as report
 
@@ -65,9 +65,9 @@ def strategy_for(pairs: int, rule: str):
 
     def strategy_of(name, k):
         extra = {} if name == "PGPE" else {"num_components": k}
-        return presets.build(name, 3, presets.PENDULUM_INTERVAL, num_pairs=pairs,
+        return paper.build(name, 3, paper.PENDULUM_INTERVAL, num_pairs=pairs,
                              pair_rule=rule, dtype=jnp.float32,
-                             **presets.rates_for(name, presets.FIG7_RATES), **extra)
+                             **paper.rates_for(name, paper.FIG7_RATES), **extra)
     return strategy_of
 
 
@@ -156,7 +156,7 @@ def main(argv=None):
     if args.quick:  # short episodes, same code
         variants = [dict(v, num_steps=v["num_steps"] // 25) for v in variants]
     meta = records.metadata(args, variants=variants, algorithms=ALGORITHMS, rules=rules,
-                            pairs=args.pairs, rates=dict(presets.FIG7_RATES))
+                            pairs=args.pairs, rates=dict(paper.FIG7_RATES))
     parts, meta["timing"] = [], {}
     for p, evaluations in budgets(args).items():
         arrays, meta["timing"][str(p)] = run_pairs(p, evaluations, rules, variants, args)

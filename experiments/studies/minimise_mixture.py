@@ -1,7 +1,7 @@
-"""Issue 15, item 4: remedies for SyS-MPGPE minimising 200-D Rastrigin (pre-registered in
-``docs/lab-notes/MINIMISE_MIXTURE_PREREGISTRATION.md``).
+"""Remedies for SyS-MPGPE minimising 200-D Rastrigin (the registered study of
+``docs/research/minimise_mixture.md``).
 
-Every *setting* (a set of SyS-MPGPE options, :data:`SETTINGS`) runs as two *cells*,
+Every *setting* (SyS-MPGPE options and post-step transforms, :data:`SETTINGS`) runs as two *cells*,
 minimise and maximise, at the Fig. 2 step sizes, 200-D, 2·10⁵ evaluations per run, one
 symmetric pair per update. Cell c (its index in :data:`SETTINGS` × ``DIRECTIONS``) uses
 ``fold_in(key(seed), c)``, so a cell's numbers do not depend on which other cells ran.
@@ -24,25 +24,26 @@ import time
 
 import numpy as np
 
-from jpgpe import presets
-
+from experiments import paper
 from experiments.lib import cli, plots, records
 
 EXPERIMENT = "minimise_mixture"
-SIZES = presets.FIGURES["fig2"]
-#: the remedies' values, fixed before the registered runs (8-run pilots, see the lab note)
+SIZES = paper.FIGURES["fig2"]
+#: the pruning threshold τ, fixed before the registered runs (8-run pilots, see the record)
 PRUNE_BELOW = 0.08
 _S_ALL = dict(sigma_positive_only=False)
-_REMEDY = dict(init_std="interval", bounded_means=True, prune_below=PRUNE_BELOW)
-#: setting name -> SyS-MPGPE options on top of the Fig. 2 step sizes (registered order)
+_REMEDY = dict(init_std="interval", bound_means=True, prune=PRUNE_BELOW)
+#: setting name -> SyS-MPGPE options on top of the Fig. 2 step sizes (registered order);
+#: the keys ``bound_means`` (True) and ``prune`` (τ) stand for the post-step transforms
+#: ``jpgpe.transforms.bound_means()`` and ``jpgpe.transforms.prune(τ)``
 SETTINGS = {
     "remedy": {**_S_ALL, **_REMEDY},
     "default": {},
     "S_all": _S_ALL,
-    "prune": dict(_S_ALL, prune_below=PRUNE_BELOW),
+    "prune": dict(_S_ALL, prune=PRUNE_BELOW),
     "wide": dict(_S_ALL, init_std="interval"),
-    "wide_bounded": dict(_S_ALL, init_std="interval", bounded_means=True),
-    "wide_prune": dict(_S_ALL, init_std="interval", prune_below=PRUNE_BELOW),
+    "wide_bounded": dict(_S_ALL, init_std="interval", bound_means=True),
+    "wide_prune": dict(_S_ALL, init_std="interval", prune=PRUNE_BELOW),
     "remedy_S_pos": dict(_REMEDY),
 }
 DIRECTIONS = ("minimise", "maximise")
@@ -56,6 +57,20 @@ def build_parser():
     return p
 
 
+def build(options: dict, dims: int):
+    """The Fig. 2 SyS-MPGPE with ``options`` (a :data:`SETTINGS` value): constructor
+    options, and the transforms that ``bound_means``/``prune`` name, chained in that order."""
+    from jpgpe import transforms
+
+    options = dict(options)
+    steps = [transforms.bound_means()] if options.pop("bound_means", False) else []
+    threshold = options.pop("prune", None)
+    if threshold is not None:
+        steps.append(transforms.prune(threshold))
+    strategy = SIZES.strategy("SysMPGPE", num_params=dims, **options)
+    return transforms.chain(strategy, *steps) if steps else strategy
+
+
 def run_cell(args, index: int, setting: str, direction: str) -> tuple[dict, dict]:
     """One cell's runs: ``(row, per-run arrays)``."""
     import jax
@@ -63,7 +78,7 @@ def run_cell(args, index: int, setting: str, direction: str) -> tuple[dict, dict
     from jpgpe.tasks import rastrigin as ras
 
     maximize = direction == "maximise"
-    strategy = SIZES.strategy("SysMPGPE", num_params=args.dims, **SETTINGS[setting])
+    strategy = build(SETTINGS[setting], args.dims)
     t = time.time()
     res = jpgpe.optimize(strategy, ras.rastrigin, jax.random.fold_in(jax.random.key(args.seed), index),
                          num_evaluations=args.evaluations, num_runs=args.runs,
@@ -120,7 +135,7 @@ def write_outputs(args, meta, rows, per_run) -> None:
             for i, (b, c, r) in enumerate(zip(v["best"], v["centre"], v["reached"])):
                 w.writerow([setting, direction, i, f"{b:.6g}", f"{c:.6g}", int(r)])
     plot(args.out / "final_best.png", rows, per_run, args.dims)
-    records.write_summary(args.out, meta, rows, figure="issue15-item4", experiment=EXPERIMENT,
+    records.write_summary(args.out, meta, rows, figure="study", experiment=EXPERIMENT,
                           criteria=judge(rows))
 
 
@@ -157,7 +172,7 @@ def main(argv=None) -> dict:
     if not chosen or any(s not in SETTINGS for s in chosen):
         parser.error(f"--settings must be a comma-separated subset of {', '.join(SETTINGS)}, "
                      f"got {args.settings!r}")
-    meta = records.metadata(args, task=f"rastrigin-{args.dims}d", rates=dict(presets.FIG2_RATES))
+    meta = records.metadata(args, task=f"rastrigin-{args.dims}d", rates=dict(paper.FIG2_RATES))
     rows, per_run = [], {}
     for s_index, setting in enumerate(SETTINGS):
         if setting not in chosen:

@@ -1,14 +1,16 @@
 """Where SyS-MPGPE's mixture stalls when minimising Rastrigin: a trace over one run set.
 
 Runs ``--runs`` SyS-MPGPE runs (Fig. 2 step sizes, one pair per update; ``--options``: JSON
-of extra strategy options) and prints, at ``--points`` points, the medians over runs of:
-best f so far, the centre's f, the mean max π, the fractions of coordinates whose heaviest
-component sits at 0 (|μ| < 0.3) or at ±1, the fraction with *any* component at 0 and the π
-there, the heaviest component's σ and the median σ of all components. With ``--noise`` it
-also prints, at a few points of the first run, the standard deviation of a pair's mean f
-over 4000 fresh pairs from that state (all noise; ε only, the heaviest components; component
-choice only, ε = 0) beside m − b: the noise the π update's per-coordinate signal (≈ 1 unit
-of f between the minima at 0 and ±1) has to beat.
+of extra strategy options, with the keys ``bound_means`` and ``prune`` of
+:data:`experiments.studies.minimise_mixture.SETTINGS` for the post-step transforms) and
+prints, at ``--points`` points, the medians over runs of: best f so far, the centre's f,
+the mean max π, the fractions of coordinates whose heaviest component sits at 0 (|μ| < 0.3)
+or at ±1, the fraction with *any* component at 0 and the π there, the heaviest component's
+σ and the median σ of all components. With ``--noise`` it also prints, at a few points of
+the first run, the standard deviation of a pair's mean f over 4000 fresh pairs from that
+state (all noise; ε only, the heaviest components; component choice only, ε = 0) beside
+m − b: the noise the π update's per-coordinate signal (≈ 1 unit of f between the minima at
+0 and ±1) has to beat.
 
     python -m experiments.studies.minimise_mixture_trace --options '{"sigma_positive_only": false}'
     python -m experiments.studies.minimise_mixture_trace --maximise --options '{...}'
@@ -22,8 +24,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jpgpe import presets
 from jpgpe.tasks.rastrigin import rastrigin
+
+from experiments.studies.minimise_mixture import build
 
 
 def summary(mix, best, sign):
@@ -86,11 +89,12 @@ def main(argv=None):
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--maximise", action="store_true")
     p.add_argument("--noise", action="store_true")
-    p.add_argument("--options", default="{}", help="JSON of extra SysMPGPE options")
+    p.add_argument("--options", default="{}",
+                   help="JSON of extra SysMPGPE options (and bound_means, prune)")
     args = p.parse_args(argv)
     options = json.loads(args.options)
     sign = 1.0 if args.maximise else -1.0
-    strategy = presets.FIGURES["fig2"].strategy("SysMPGPE", num_params=args.dims, **options)
+    strategy = build(options, args.dims)
     stats, states = trace(strategy, args.runs, args.evaluations // 2, args.points, sign, args.seed)
     print(f"{strategy!r} {options} {'maximise' if args.maximise else 'minimise'}, "
           f"{args.runs} runs, seed {args.seed}")

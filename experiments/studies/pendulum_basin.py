@@ -16,8 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from jpgpe import presets
-
+from experiments import paper
 from experiments.lib import cli, records, tables
 from experiments.studies import pendulum_explore
 
@@ -53,7 +52,7 @@ def main(argv=None):
         if args.quick:
             kw = {**kw, "num_steps": 200}
         task = Pendulum(simulator="analytic", dtype=jnp.float64, **kw)
-        thr = presets.BALANCE_FRACTION * task.num_steps
+        thr = paper.BALANCE_FRACTION * task.num_steps
         best = explore.get(name, {}).get("top5_weights", [[-0.9435, 2.3649, 2.0499]])[0]
         points = {"balancing optimum": np.array(best), "spinning point": np.array(SPINNING_POINT)}
         detail[name] = {"kwargs": kw, "points": {k: v.tolist() for k, v in points.items()},

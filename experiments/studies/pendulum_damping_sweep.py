@@ -13,6 +13,7 @@ from pathlib import Path
 
 from jpgpe import presets
 
+from experiments import paper
 from experiments.lib import cli, plots, records, tables
 
 ALGORITHMS = ("SysMPGPE", "PGPE")
@@ -64,7 +65,7 @@ def plot(path: Path, rows: list[dict]) -> None:
 
 
 def main(argv=None):
-    fig7 = presets.FIGURES["fig7"]
+    fig7 = paper.FIGURES["fig7"]
     parser = cli.make_parser("pendulum_damping_sweep", __doc__, module=__spec__.name,
                              runs=fig7.runs, evaluations=1)
     parser.add_argument("--results", type=Path, default=records.RESULTS_ROOT,

@@ -17,8 +17,7 @@ import time
 
 import numpy as np
 
-from jpgpe import presets
-
+from experiments import paper
 from experiments.lib import cli, records, tables
 
 VARIANTS = {
@@ -44,7 +43,7 @@ def explore_variant(kwargs, num_samples, num_steps, seed, dtype):
     kw = {"num_steps": num_steps, **kwargs}
     task = Pendulum(simulator="analytic", dtype=dtype, **kw)
     rng = np.random.default_rng(seed)
-    w = rng.uniform(*presets.PENDULUM_INTERVAL, size=(num_samples, 3))
+    w = rng.uniform(*paper.PENDULUM_INTERVAL, size=(num_samples, 3))
     t0 = time.perf_counter()
     r = np.asarray(task.rollout(w))
     wall = time.perf_counter() - t0
@@ -61,7 +60,7 @@ def explore_variant(kwargs, num_samples, num_steps, seed, dtype):
         "reversals_bang_bang": energy_pumping_reversals(task.torque_ratio, task.damping, task.dt),
         "best": float(r.max()),
         "best_fraction": float(r.max() / t),
-        "num_above_quarter": int((r > presets.BALANCE_FRACTION * t).sum()),
+        "num_above_quarter": int((r > paper.BALANCE_FRACTION * t).sum()),
         "num_above_tenth": int((r > 0.1 * t).sum()),
         "p99": float(np.percentile(r, 99)),
         "p999": float(np.percentile(r, 99.9)),
@@ -89,9 +88,9 @@ def main(argv=None):
     parser.add_argument("--float32", action="store_true", help="float32 instead of float64")
     parser.add_argument("--steps", type=cli.positive_int, default=None,
                         help="episode length of the variants that do not set it "
-                             f"({presets.PENDULUM_STEPS})")
+                             f"({paper.PENDULUM_STEPS})")
     args = cli.parse_args(parser, argv, quick={"evaluations": 2000, "steps": 300},
-                          defaults={"steps": presets.PENDULUM_STEPS})
+                          defaults={"steps": paper.PENDULUM_STEPS})
     import jax
     import jax.numpy as jnp
 
@@ -105,7 +104,7 @@ def main(argv=None):
             print(f"[pendulum_explore] {i + 1}/{len(variants)} {name}", flush=True)
         if "num_steps" in kw and args.quick:
             kw = {**kw, "num_steps": max(50, kw["num_steps"] * args.steps
-                                         // presets.PENDULUM_STEPS)}
+                                         // paper.PENDULUM_STEPS)}
         res = explore_variant(kw, args.evaluations, args.steps, args.seed + i, dtype)
         results[name] = res
         rows.append(table_row(name, res))

@@ -16,8 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from jpgpe import presets
-
+from experiments import paper
 from experiments.lib import cli, plots, records, tables
 
 KNOWN_BALANCING = (-1.3669, 15.7276, 10.948)
@@ -50,7 +49,7 @@ def build_parser():
     parser.add_argument("--from-fig7", type=Path, default=None,
                         help="a Fig. 7 result folder: its best balancing final search centre")
     parser.add_argument("--steps", type=cli.positive_int, default=None,
-                        help=f"episode length (default {presets.PENDULUM_STEPS})")
+                        help=f"episode length (default {paper.PENDULUM_STEPS})")
     parser.add_argument("--float64", action="store_true")
     parser.add_argument("--damping", type=float, default=None,
                         help="joint damping (default the task's, or the --from-fig7 folder's)")
@@ -122,7 +121,7 @@ def plot_swingup(path, trajs, title: str) -> None:
 
 def main(argv=None):
     parser = build_parser()
-    args = cli.parse_args(parser, argv, defaults={"steps": presets.PENDULUM_STEPS},
+    args = cli.parse_args(parser, argv, defaults={"steps": paper.PENDULUM_STEPS},
                           quick={"steps": 300})
     import jax
     import jax.numpy as jnp

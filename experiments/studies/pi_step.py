@@ -15,8 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from jpgpe import presets
-
+from experiments import paper
 from experiments.lib import cli, records, runs, tables
 from experiments.studies.fig7_map_report import fisher_greater
 
@@ -58,7 +57,7 @@ def rastrigin_arms(args, key, alphas, maximize: bool, task: str) -> list[dict]:
     threshold = ras.reach_threshold(n, maximize=maximize)
     rows = []
     for arm, ratio, rule in arms:
-        strategy = presets.FIGURES["fig5"].strategy("SysMPGPE", num_params=n, pi_step=rule)
+        strategy = paper.FIGURES["fig5"].strategy("SysMPGPE", num_params=n, pi_step=rule)
         res = jpgpe.optimize(strategy, ras.rastrigin, key, num_evaluations=args.evaluations,
                              num_runs=per_run.size, maximize=maximize,
                              hyperparams=_arm_hyperparams(strategy, per_run, ratio),
@@ -90,7 +89,7 @@ def balance_threshold() -> float:
     """The PyBrain pendulum's return at which a final centre balances."""
     from jpgpe.tasks.pendulum import pybrain_pendulum
 
-    return presets.BALANCE_FRACTION * pybrain_pendulum(simulator="analytic").num_steps
+    return paper.BALANCE_FRACTION * pybrain_pendulum(simulator="analytic").num_steps
 
 
 def pendulum_centres(args, key, arms: dict) -> dict:
@@ -108,7 +107,7 @@ def pendulum_centres(args, key, arms: dict) -> dict:
     out = {}
     for k in PENDULUM["components"]:
         group = [jpgpe.SysMPGPE(3, task.init_interval, num_components=k,
-                                **{"min_factor": presets.PAPER_MIN_FACTOR, **rates, **extra})
+                                **{"min_factor": paper.PAPER_MIN_FACTOR, **rates, **extra})
                  for extra in arms.values()]
         results = jpgpe.optimize_together(
             group, task, [jax.random.fold_in(key, k)] * len(group),
@@ -212,7 +211,7 @@ def main(argv=None) -> dict:
     meta = records.metadata(args, registration="docs/lab-notes/PI_STEP_PREREGISTRATION.md")
     rows = []
     if "grid" in parts:
-        rows += rastrigin_arms(args, jax.random.fold_in(key, 0), presets.FIG5_LRS, True, "grid")
+        rows += rastrigin_arms(args, jax.random.fold_in(key, 0), paper.FIG5_LRS, True, "grid")
     if "min" in parts:
         rows += rastrigin_arms(args, jax.random.fold_in(key, 1), MIN_RATES, False, "min")
     if "pendulum" in parts:

@@ -42,10 +42,11 @@ import numpy as np
 
 from jpgpe import presets
 
+from experiments import paper
 from experiments.lib import cli, plots, records
 
 EXPERIMENT = "readings_factorial"
-SIZES = presets.FIGURES["fig2"]  # Figs. 2-4 share n, runs and budget
+SIZES = paper.FIGURES["fig2"]  # Figs. 2-4 share n, runs and budget
 LOG_POINTS = 100
 
 ALGORITHMS = ("SysMPGPE", "PGPE", "MPGPE")
@@ -72,8 +73,8 @@ STATUSES = ("pass", "marginal", "fail", "undecided")
 
 def rates(algorithm: str, alpha: str) -> dict:
     if alpha == "standard":
-        return dict(presets.STANDARD_RATES)
-    return dict(presets.FIG2_MPGPE_RATES if algorithm == "MPGPE" else presets.FIG2_RATES)
+        return dict(paper.STANDARD_RATES)
+    return dict(paper.FIG2_MPGPE_RATES if algorithm == "MPGPE" else paper.FIG2_RATES)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -143,12 +144,12 @@ def batches(cells: list[Cell]) -> list[list[Cell]]:
 
 
 def build_strategy(cell: Cell, n: int):
-    low, high = presets.RASTRIGIN_INTERVAL
+    low, high = paper.RASTRIGIN_INTERVAL
     kwargs = dict(sigma_positive_only=SIGMA_RULES[cell.sigma_rule], baseline_update=cell.baseline)
     if cell.algorithm != "PGPE":
-        d = (high - low) / presets.NUM_COMPONENTS
+        d = (high - low) / paper.NUM_COMPONENTS
         kwargs["init_std"] = INIT_SIGMAS[cell.init_sigma] * d / math.sqrt(2.0)
-    return presets.build(cell.algorithm, n, presets.RASTRIGIN_INTERVAL, **kwargs)
+    return paper.build(cell.algorithm, n, paper.RASTRIGIN_INTERVAL, **kwargs)
 
 
 def batch_hyperparams(strategy, cells: list[Cell], runs: int, n: int):

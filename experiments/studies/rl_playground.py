@@ -36,8 +36,9 @@ import jax.numpy as jnp
 import numpy as np
 
 import jpgpe
-from jpgpe import presets, rl
+from jpgpe import rl
 
+from experiments import paper
 from experiments.lib import cli, plots, records
 
 ENVS = ("PendulumSwingup", "CartpoleSwingupSparse", "CartpoleSwingup")
@@ -154,7 +155,7 @@ def make_task(env_name: str, policy_name: str, args) -> rl.EnvTask:
 def make_strategy(name: str, num_params: int, args):
     interval = (-args.interval, args.interval)
     lr = args.lr[name]
-    rates = dict(lr_mu=lr, lr_sigma=lr, min_factor=presets.PAPER_MIN_FACTOR)  # as registered
+    rates = dict(lr_mu=lr, lr_sigma=lr, min_factor=paper.PAPER_MIN_FACTOR)  # as registered
     if name == "SysMPGPE":
         return jpgpe.SysMPGPE(num_params, interval, num_components=args.components,
                               num_pairs=args.pairs, lr_pi=lr * args.lr_pi_ratio, **rates)
