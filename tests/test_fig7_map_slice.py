@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from experiments.studies import fig7_map_slice
-from experiments.studies.fig7_map import design
+from experiments.studies.fig7_design import design
 
 
 def _folder(tmp_path, returns, omegas):

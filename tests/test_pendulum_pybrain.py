@@ -7,7 +7,7 @@ import pytest
 
 from jpgpe.tasks import pendulum as pend
 from jpgpe.tasks.pendulum import physics, simulators
-from jpgpe.tasks.pendulum import variants as pv
+from jpgpe.tasks.pendulum import traced_constants as tc
 from jpgpe.tasks.pendulum.task import pybrain_pendulum
 
 # controllers that stick, swing and spin under the PyBrain scaling
@@ -87,15 +87,15 @@ def test_bang_bang_needs_three_reversals_at_the_pybrain_motor():
 
 
 def test_traced_variants_match_the_task():
-    """One batch of mixed variants through :func:`variants.returns` = each task's twin."""
+    """One batch of mixed variants through :func:`traced_constants.returns` = each task's twin."""
     tasks = [pybrain_pendulum(simulator="analytic", num_steps=300),
              pend.Pendulum(simulator="analytic", num_steps=500)]
-    vs = [pv.make_variant("pybrain", physics.PYBRAIN_U_MAX, coulomb=0.05, scaling="pybrain",
+    vs = [tc.make_variant("pybrain", physics.PYBRAIN_U_MAX, coulomb=0.05, scaling="pybrain",
                           num_steps=300),
-          pv.make_variant("point", physics.torque_limit(0.25), damping=0.01, num_steps=500)]
+          tc.make_variant("point", physics.torque_limit(0.25), damping=0.01, num_steps=500)]
     w = jnp.asarray(np.concatenate([WEIGHTS, WEIGHTS * [1, 0.2, 0.2]]), jnp.float32)
-    batch = pv.stack([vs[0]] * 4 + [vs[1]] * 4)
-    ret, last = jax.jit(lambda v, w: pv.returns(v, w, 500))(batch, w)
+    batch = tc.stack([vs[0]] * 4 + [vs[1]] * 4)
+    ret, last = jax.jit(lambda v, w: tc.returns(v, w, 500))(batch, w)
     for i, task in enumerate(tasks):
         tr = task.trajectories(w[4 * i:4 * i + 4])
         np.testing.assert_array_equal(ret[4 * i:4 * i + 4], np.asarray(tr["reward"]).sum(1))
@@ -107,7 +107,7 @@ def test_fig7_map_quick(tmp_path):
     """The map script end to end at --quick size on the PyBrain variant: files, counts."""
     import json
 
-    from experiments.studies import fig7_map
+    from experiments.studies import fig7_design, fig7_map
 
     fig7_map.main(["--quick", "--variants", "pybrain", "--algorithms", "pgpe,sys_mpgpe_k2",
                    "--fig8-grid", "0", "--no-progress", "--out", str(tmp_path)])
@@ -116,7 +116,7 @@ def test_fig7_map_quick(tmp_path):
         assert (tmp_path / name).is_file(), name
     s = json.loads((tmp_path / "summary.json").read_text())
     assert s["totals"]["variants_run"] == 1 and len(s["cells"]) == 2 and len(s["verdicts"]) == 1
-    assert s["cells"][0]["variant"] == fig7_map.PYBRAIN_VARIANT
+    assert s["cells"][0]["variant"] == fig7_design.PYBRAIN_VARIANT
     d = np.load(tmp_path / "runs.npz")
     assert d["centre"].shape == (2 * 2, 3) and d["centre_curve"].shape == (4, 4)
     assert d["sys_mpgpe_k2_means"].shape == (2, 2, 3)

@@ -1,13 +1,11 @@
-"""The Fig. 7 map (issue 14): PGPE and SyS-MPGPE on 32 pre-registered pendulum variants.
+"""The Fig. 7 map: PGPE and SyS-MPGPE on 32 pre-registered pendulum variants.
 
-The design, outcomes and analysis are fixed in docs/lab-notes/FIG7_PREREGISTRATION.md:
-variants = pole {PyBrain box, ours} x friction {none, viscous 0.01, viscous 0.1, Coulomb
-0.05} x input scaling {raw, PyBrain} x episode length {1001, 2000}, the motor in each
-(pole, friction)'s 3-reversal band; algorithms PGPE and SyS-MPGPE with K in {2, 3, 5, 10} at
+The design, outcomes and analysis are fixed in docs/research/fig7-map.md; the design in code
+is :mod:`experiments.studies.fig7_design` (32 variants, five algorithm cells each), run at
 the paper's Fig. 7 step sizes, one pair per update. Every run of every algorithm and variant
 advances in one compiled loop: per update each algorithm asks its pairs, all rollouts run in
 one batched scan of the analytic twin with the variants' constants as traced values
-(:mod:`jpgpe.tasks.pendulum.variants`), and each algorithm tells its rewards.
+(:mod:`jpgpe.tasks.pendulum.traced_constants`), and each algorithm tells its rewards.
 
 Writes to --out: ``runs.npz`` (per run: final centre, its return and final angle, best
 sample, curves, SyS-MPGPE mixtures), ``cells.csv`` and ``summary.json`` (per cell counts and
@@ -30,37 +28,13 @@ from pathlib import Path
 
 import numpy as np
 
-from jpgpe.tasks.pendulum.physics import torque_limit
-
 from experiments import paper
 from experiments.lib import cli, records
 from experiments.studies import fig7_map_report as report
+from experiments.studies.fig7_design import (ALGORITHMS, META_FILE, MJX_CHECK_FILE, RUNS_FILE,
+                                             select)
 
 EXPERIMENT = "fig7_map"
-#: (algorithm, K) in registration order; cell index = variant index * 5 + algorithm index
-ALGORITHMS = (("PGPE", 1), ("SysMPGPE", 2), ("SysMPGPE", 3), ("SysMPGPE", 5), ("SysMPGPE", 10))
-#: friction level -> (viscous b in N m s, Coulomb bound in N m)
-FRICTIONS = {"none": (0.0, 0.0), "viscous0.01": (0.01, 0.0), "viscous0.1": (0.1, 0.0),
-             "coulomb0.05": (0.0, 0.05)}
-#: the PyBrain pole's motor per friction level: midpoints of the 3-reversal bands (N m)
-PYBRAIN_MOTOR = {"none": 0.203, "viscous0.01": 0.222, "viscous0.1": 0.424, "coulomb0.05": 0.253}
-POINT_MOTOR = torque_limit(0.25)
-PYBRAIN_VARIANT = "pybrain/coulomb0.05/pybrain/T1001"
-CURRENT_VARIANT = "point/viscous0.01/raw/T2000"
-
-
-def design() -> list[dict]:
-    """The 32 pre-registered variants in registration order (pole, friction, scaling, T)."""
-    out = []
-    for pole in ("pybrain", "point"):
-        for friction, (b, f) in FRICTIONS.items():
-            for scaling in ("raw", "pybrain"):
-                for steps in (1001, 2000):
-                    u = PYBRAIN_MOTOR[friction] if pole == "pybrain" else POINT_MOTOR
-                    out.append(dict(index=len(out), name=f"{pole}/{friction}/{scaling}/T{steps}",
-                                    pole=pole, friction=friction, scaling=scaling,
-                                    num_steps=steps, u_max=u, damping=b, coulomb=f))
-    return out
 
 
 def build_parser():
@@ -97,23 +71,11 @@ def add_loop_options(p) -> None:
                         "take longer than this")
 
 
-def select(spec: str) -> list[dict]:
-    """The variants ``--variants`` names."""
-    variants = design()
-    if spec == "all":
-        return variants
-    if spec == "pybrain":
-        return [v for v in variants if v["name"] == PYBRAIN_VARIANT]
-    return [variants[int(i)] for i in spec.split(",") if i]
-
-
 def strategy_of(name: str, k: int):
-    """The algorithm at the paper's Fig. 7 step sizes, one pair per update, float32."""
-    import jax.numpy as jnp
-
+    """The algorithm at the paper's Fig. 7 step sizes, one pair per update."""
     extra = {} if name == "PGPE" else {"num_components": k}
-    return paper.build(name, 3, paper.PENDULUM_INTERVAL, num_pairs=1, dtype=jnp.float32,
-                         **paper.rates_for(name, paper.FIG7_RATES), **extra)
+    return paper.build(name, 3, paper.PENDULUM_INTERVAL, num_pairs=1,
+                       **paper.rates_for(name, paper.FIG7_RATES), **extra)
 
 
 def main(argv=None):
@@ -128,7 +90,7 @@ def main(argv=None):
 
         check = fig7_map_mjx.merged_check(folders, summary["cells"])
         if check is not None:
-            records.write_json(Path(args.out) / "mjx_check.json", check)
+            records.write_json(Path(args.out) / MJX_CHECK_FILE, check)
         records.write_manifest(args.out, records.metadata(args), figure="fig7",
                                experiment=EXPERIMENT)
         return summary
@@ -144,8 +106,8 @@ def main(argv=None):
     t0 = time.perf_counter()
     arrays, timing = run.run_map(variants, ALGORITHMS, strategy_of, args)
     meta["timing"] = {**timing, "total_s": time.perf_counter() - t0}
-    np.savez_compressed(args.out / "runs.npz", **arrays)
-    records.write_json(args.out / "meta.json", meta)
+    np.savez_compressed(args.out / RUNS_FILE, **arrays)
+    records.write_json(args.out / META_FILE, meta)
     summary = report.report(args.out, fig8_grid=args.fig8_grid)
     records.write_manifest(args.out, meta, figure="fig7", experiment=EXPERIMENT)
     return summary

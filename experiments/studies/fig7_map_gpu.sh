@@ -1,11 +1,11 @@
 #!/usr/bin/env bash
-# The Fig. 7 map on one GPU, in the pre-registered fallback order (FIG7_PREREGISTRATION.md §3):
+# The Fig. 7 map on one GPU, in the pre-registered fallback order (docs/research/fig7-map.md §3):
 # the whole map; if the loop would not fit the time left, the T = 1001 variants; then the
 # PyBrain-pole T = 1001 variants. Usage: bash experiments/studies/fig7_map_gpu.sh OUT [SECONDS]
 set -u
 out=$1; budget=${2:-380}; start=$SECONDS
 indices() {  # the design's variant indices whose name matches the regex $1
-  python3 -c "import re; from experiments.studies.fig7_map import design; print(','.join(
+  python3 -c "import re; from experiments.studies.fig7_design import design; print(','.join(
     str(v['index']) for v in design() if re.search(r'$1', v['name'])))"
 }
 attempt() {  # attempt NAME VARIANTS: run the map if its loop fits what is left (minus 100 s)

@@ -19,11 +19,14 @@ import numpy as np
 
 from experiments.lib import plots, records
 from experiments.studies import fig7_map_report as report
+from experiments.studies.fig7_design import (GROUPS, MJX_CHECK_FILE, PYBRAIN_VARIANT, read_meta,
+                                             read_runs)
 
 
 def mjx_rollouts(mjcf: str, params, angle_scale, velocity_scale, num_steps, max_steps: int):
     """MJX ``(returns, final qpos)`` of controllers ``params`` ``(P, 3)`` on one model, the
-    scales and episode lengths per rollout (as :func:`jpgpe.tasks.pendulum.variants.returns`)."""
+    scales and episode lengths per rollout (as
+    :func:`jpgpe.tasks.pendulum.traced_constants.returns`)."""
     import jax
     import jax.numpy as jnp
 
@@ -52,7 +55,7 @@ def mjx_rollouts(mjcf: str, params, angle_scale, velocity_scale, num_steps, max_
 
 
 def model_of(v) -> str:
-    """The MJCF of a map variant (dict of ``fig7_map.design``)."""
+    """The MJCF of a map variant (dict of ``fig7_design.design``)."""
     from jpgpe.tasks.pendulum import physics
     from jpgpe.tasks.pendulum.mjcf import make_mjcf
 
@@ -63,7 +66,7 @@ def model_of(v) -> str:
 def recheck(d, variants, params) -> dict:
     """MJX returns, final angles and angle trajectories of ``params`` (one row per run of
     ``d``), grouped by (pole, friction)."""
-    from jpgpe.tasks.pendulum.variants import SCALINGS
+    from jpgpe.tasks.pendulum.traced_constants import SCALINGS
 
     by_index = {v["index"]: v for v in variants}
     n = len(d["variant_index"])
@@ -85,7 +88,7 @@ def compare(d, variants, mjx) -> list[dict]:
     """Per cell: balancing / spinning counts in the twin and in MJX, label agreement."""
     out = []
     for v in variants:
-        for g in report.GROUPS:
+        for g in GROUPS:
             m = (d["group"] == g) & (d["variant_index"] == v["index"])
             if not m.any():
                 continue
@@ -105,7 +108,7 @@ def merged_check(folders, rows) -> dict | None:
     merged map whose cells are ``rows``; the pre-registered verdicts recomputed with the MJX
     labels, and the cells whose verdict differs. None when a folder has no check. Raises
     ``ValueError`` when the summed twin counts are not ``rows``' (checks of other runs)."""
-    paths = [Path(f) / "mjx_check.json" for f in folders]
+    paths = [Path(f) / MJX_CHECK_FILE for f in folders]
     if not all(p.is_file() for p in paths):
         return None
     keys = ("runs", "twin_balancing", "mjx_balancing", "twin_spinning", "mjx_spinning")
@@ -142,14 +145,14 @@ def main(argv=None) -> None:
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("folder", type=Path, help="a folder written by experiments.studies.fig7_map")
     args = p.parse_args(argv)
-    d = dict(np.load(args.folder / "runs.npz"))
-    variants = json.loads((args.folder / "meta.json").read_text())["variants"]
+    d = read_runs(args.folder)
+    variants = read_meta(args.folder)["variants"]
     meta = records.metadata(None, command=records.command_line(
         "experiments.studies.fig7_map_mjx", argv))
     mjx = recheck(d, variants, d["centre"])
     cells = compare(d, variants, mjx)
     flips = [c for c in cells if c["twin_balancing"] != c["mjx_balancing"]]
-    records.write_json(args.folder / "mjx_check.json", {
+    records.write_json(args.folder / MJX_CHECK_FILE, {
         "cells": cells, "cells_with_other_balancing_count": len(flips),
         "label_agreement_overall": float(np.mean([c["label_agreement"] for c in cells])),
         "mjx_centre_return": mjx["return"].tolist(), "meta": meta})
@@ -166,9 +169,9 @@ def trajectory_figure(path: Path, d, variants) -> None:
     import jax.numpy as jnp
 
     from jpgpe.tasks.pendulum import physics
-    from jpgpe.tasks.pendulum import variants as pv
+    from jpgpe.tasks.pendulum.traced_constants import SCALINGS
 
-    v = next((v for v in variants if v["name"] == report.PYBRAIN_VARIANT), None)
+    v = next((v for v in variants if v["name"] == PYBRAIN_VARIANT), None)
     if v is None:
         return
     m = np.flatnonzero(d["variant_index"] == v["index"])
@@ -176,7 +179,7 @@ def trajectory_figure(path: Path, d, variants) -> None:
     picks = [m[np.argmax(d["centre_return"][m])]]
     picks += [m[i] for i in np.flatnonzero(lab == "spinning")[:1]]
     w = d["centre"][picks]
-    scale = pv.SCALINGS[v["scaling"]]
+    scale = SCALINGS[v["scaling"]]
     _, _, q_mjx = mjx_rollouts(model_of(v), w, [scale[0]] * len(w), [scale[1]] * len(w),
                                [v["num_steps"]] * len(w), v["num_steps"])
     twin = [physics_trajectory(v, wi) for wi in w]
@@ -202,7 +205,7 @@ def physics_trajectory(v, w):
     """The twin's unwrapped angle over the episode of controller ``w`` on variant ``v``."""
     from jpgpe.tasks.pendulum import physics
     from jpgpe.tasks.pendulum.task import Pendulum
-    from jpgpe.tasks.pendulum.variants import SCALINGS
+    from jpgpe.tasks.pendulum.traced_constants import SCALINGS
 
     a_s, v_s = SCALINGS[v["scaling"]]
     task = Pendulum(simulator="analytic", pole=v["pole"], damping=v["damping"],

@@ -6,7 +6,8 @@ from pathlib import Path
 import numpy as np
 
 from experiments.lib import plots
-from experiments.studies.fig7_map_report import GROUPS
+from experiments.studies import fig7_design
+from experiments.studies.fig7_design import GROUPS
 
 COLUMNS = ("PGPE", "SyS K=2", "SyS K=3", "SyS K=5", "SyS K=10")
 
@@ -70,16 +71,14 @@ def slice_returns(variant, grid: int, omega_weight: float = 25.0, span: float = 
     import jax
     import jax.numpy as jnp
 
-    from jpgpe.tasks.pendulum import variants as pv
+    from jpgpe.tasks.pendulum import traced_constants as tc
 
     lo_a, hi_a, lo_b, hi_b = window if window is not None else (-span, span, -span, span)
     axes = np.linspace(lo_a, hi_a, grid), np.linspace(lo_b, hi_b, grid)
     w_angle, w_bias = np.meshgrid(*axes)
     w = np.stack([w_bias.ravel(), w_angle.ravel(), np.full(grid * grid, omega_weight)], 1)
-    v = pv.stack([pv.make_variant(variant["pole"], variant["u_max"], damping=variant["damping"],
-                                  coulomb=variant["coulomb"], scaling=variant["scaling"],
-                                  num_steps=variant["num_steps"])] * (grid * grid))
-    run = jax.jit(lambda v, w: pv.returns(v, w, variant["num_steps"])[0])
+    v = tc.stack([fig7_design.constants(variant)] * (grid * grid))
+    run = jax.jit(lambda v, w: tc.returns(v, w, variant["num_steps"])[0])
     return np.asarray(run(v, jnp.asarray(w, jnp.float32))).reshape(grid, grid), axes
 
 

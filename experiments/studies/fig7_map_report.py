@@ -2,8 +2,8 @@
 
 Reads ``runs.npz`` and ``meta.json`` of a :mod:`experiments.studies.fig7_map` folder and
 writes ``cells.csv``, ``summary.json``, ``map.png``, ``fig7.png`` and (``fig8_grid`` > 0)
-``fig8.png``. Outcomes and verdicts are those of docs/lab-notes/FIG7_PREREGISTRATION.md
-§4 and §6: a final centre *balances* when its return is at least T/4, *spins* when it does
+``fig8.png``. Outcomes and verdicts are those of docs/research/fig7-map.md (pre-registration
+§4 and §6): a final centre *balances* when its return is at least T/4, *spins* when it does
 not and ends at least 2 full turns from the start.
 """
 from __future__ import annotations
@@ -15,10 +15,9 @@ from pathlib import Path
 import numpy as np
 
 from experiments.lib import records
-
-GROUPS = ("pgpe", "sys_mpgpe_k2", "sys_mpgpe_k3", "sys_mpgpe_k5", "sys_mpgpe_k10")
-LABELS = {"pgpe": "PGPE", **{f"sys_mpgpe_k{k}": f"SyS-MPGPE K={k}" for k in (2, 3, 5, 10)}}
-PYBRAIN_VARIANT = "pybrain/coulomb0.05/pybrain/T1001"
+from experiments.studies import fig7_design, fig7_map_plots as plots
+from experiments.studies.fig7_design import (GROUPS, META_FILE, PYBRAIN_VARIANT, read_meta,
+                                             read_runs)
 
 
 def fisher_greater(a: int, n1: int, b: int, n2: int) -> float:
@@ -99,8 +98,8 @@ def merged_runs(folders) -> tuple[dict, dict]:
     """The ``runs.npz`` arrays of ``folders`` concatenated, and a meta with every folder's
     variants (in design order) and ``merged_from``. The folders must share the groups and
     curve points, describe a variant alike, and hold no (group, variant, run) twice."""
-    parts = [dict(np.load(Path(f) / "runs.npz")) for f in folders]
-    metas = [json.loads((Path(f) / "meta.json").read_text()) for f in folders]
+    parts = [read_runs(f) for f in folders]
+    metas = [read_meta(f) for f in folders]
     variants = {}
     for f, d, m in zip(folders, parts, metas):
         if set(d) != set(parts[0]) or not np.array_equal(d["curve_evaluations"],
@@ -129,7 +128,7 @@ def merge(folders, out: Path, fig8_grid: int = 0) -> dict:
     d, meta = merged_runs(folders)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    records.write_json(out / "meta.json", meta)
+    records.write_json(out / META_FILE, meta)
     return report_arrays(out, d, meta, fig8_grid, fig7=False)
 
 
@@ -146,9 +145,7 @@ def at_registered_runs(rows, ver, runs: int = 30) -> dict:
 def report(folder: Path, fig8_grid: int = 256) -> dict:
     """Write the report files of ``folder``; returns the summary."""
     folder = Path(folder)
-    d = dict(np.load(folder / "runs.npz"))
-    meta = json.loads((folder / "meta.json").read_text())
-    return report_arrays(folder, d, meta, fig8_grid)
+    return report_arrays(folder, read_runs(folder), read_meta(folder), fig8_grid)
 
 
 def report_arrays(folder: Path, d: dict, meta: dict, fig8_grid: int, fig7: bool = True) -> dict:
@@ -163,8 +160,6 @@ def report_arrays(folder: Path, d: dict, meta: dict, fig8_grid: int, fig7: bool 
                "timing": meta.get("timing"), "command": meta.get("command"),
                "machine": meta.get("machine"), "git_commit": meta.get("git_commit")}
     records.write_json(folder / "summary.json", summary)
-    from experiments.studies import fig7_map_plots as plots
-
     plots.map_figure(folder / "map.png", rows, ver, variants)
     pyb = [v for v in variants if v["name"] == PYBRAIN_VARIANT]
     if pyb and fig7:
@@ -192,8 +187,6 @@ def print_cells(rows, ver, tot) -> None:
 def combine(folders, out: Path) -> dict:
     """One map of several folders' cells (a variant's cells from the first folder that has
     them): ``out/cells.csv``, ``out/map.png`` and ``out/summary.json``."""
-    from experiments.studies import fig7_map, fig7_map_plots as plots
-
     rows, ver, seen = [], [], set()
     for folder in folders:
         s = json.loads((Path(folder) / "summary.json").read_text())
@@ -201,7 +194,7 @@ def combine(folders, out: Path) -> dict:
         rows += [dict(r, folder=Path(folder).name) for r in s["cells"] if r["variant"] in new]
         ver += [x for x in s["verdicts"] if x["variant"] in new]
         seen |= new
-    variants = [v for v in fig7_map.design() if v["name"] in seen]
+    variants = [v for v in fig7_design.design() if v["name"] in seen]
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     records.write_csv(out / "cells.csv", rows)

@@ -2,10 +2,11 @@
 
 Per update, each algorithm group (PGPE, SyS-MPGPE with K = 2, 3, 5, 10) asks its pairs per
 run (one in the map; :func:`run_groups` takes any number shared by the groups, for
-:mod:`experiments.studies.many_pairs`); all pairs of all groups are simulated in one batched episode scan with per-rollout
-variant constants (:func:`jpgpe.tasks.pendulum.variants.returns`); each group tells its
-rewards (Eq. 14-16). ``log_points`` chunks of updates run as one jitted call each, followed by
-a simulation of every run's search centre (the curves).
+:mod:`experiments.studies.many_pairs`); all pairs of all groups are simulated in one batched
+episode scan with per-rollout variant constants
+(:func:`jpgpe.tasks.pendulum.traced_constants.returns`); each group tells its rewards
+(Eq. 14-16). ``log_points`` chunks of updates run as one jitted call each, followed by a
+simulation of every run's search centre (the curves).
 """
 from __future__ import annotations
 
@@ -16,7 +17,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jpgpe.tasks.pendulum import variants as pv
+from jpgpe.tasks.pendulum import traced_constants as tc
+
+from experiments.studies.fig7_design import constants as variant_constants, group_key
 
 
 class Group(NamedTuple):
@@ -39,7 +42,7 @@ def make_groups(variants, algorithms, strategy_of, runs: int, seed: int,
     ridx = np.tile(np.arange(first_run, first_run + runs), len(variants))
     groups = []
     for a, (name, k) in enumerate(algorithms):
-        slug = "pgpe" if name == "PGPE" else f"sys_mpgpe_k{k}"
+        slug = group_key(name, k)
         if keep is not None and slug not in keep:
             continue
         cells = jnp.asarray(vidx * len(algorithms) + a)
@@ -50,14 +53,12 @@ def make_groups(variants, algorithms, strategy_of, runs: int, seed: int,
 
 
 def constants(variants, groups, dtype=jnp.float32,
-              population: int = 2) -> tuple[pv.Variant, pv.Variant]:
-    """The per-run and per-rollout (each run's ``population`` samples) :class:`~pv.Variant`
+              population: int = 2) -> tuple[tc.Variant, tc.Variant]:
+    """The per-run and per-rollout (each run's ``population`` samples) :class:`~tc.Variant`
     arrays."""
-    by_index = {v["index"]: pv.make_variant(v["pole"], v["u_max"], damping=v["damping"],
-                                            coulomb=v["coulomb"], scaling=v["scaling"],
-                                            num_steps=v["num_steps"]) for v in variants}
-    per_run = pv.stack([by_index[i] for g in groups for i in g.variant_index], dtype)
-    per_rollout = pv.Variant(*(np.repeat(x, population) for x in per_run))
+    by_index = {v["index"]: variant_constants(v) for v in variants}
+    per_run = tc.stack([by_index[i] for g in groups for i in g.variant_index], dtype)
+    per_rollout = tc.Variant(*(np.repeat(x, population) for x in per_run))
     return per_run, per_rollout
 
 
@@ -66,7 +67,7 @@ def make_chunk(groups, per_run, per_rollout, max_steps: int, length: int, unroll
     ``length`` updates of every group, then every centre simulated. ``carry`` = per group (state, key, best
     reward, best params)."""
     def simulate(v, params):
-        return pv.returns(v, params, max_steps, unroll=unroll)
+        return tc.returns(v, params, max_steps, unroll=unroll)
 
     def update(carry, _):
         asks, pops, keys = [], [], []
@@ -170,7 +171,7 @@ def final_arrays(groups, carry, per_run, max_steps: int, unroll: int) -> dict:
     """Per run (all groups concatenated): group, variant, run, final centre, its return and
     final angle, best sample and reward; the SyS-MPGPE mixtures under ``<slug>_*``."""
     centres = jnp.concatenate([jax.vmap(g.strategy.center)(c[0]) for g, c in zip(groups, carry)])
-    ret, last = jax.jit(lambda v, w: pv.returns(v, w, max_steps, unroll=unroll))(per_run, centres)
+    ret, last = jax.jit(lambda v, w: tc.returns(v, w, max_steps, unroll=unroll))(per_run, centres)
     out = {
         "group": np.concatenate([[g.slug] * len(g.run_index) for g in groups]),
         "variant_index": np.concatenate([g.variant_index for g in groups]),

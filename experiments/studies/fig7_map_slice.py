@@ -10,19 +10,18 @@ w_omega differs from the slice's, so the marks are projections).
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 
 import numpy as np
 
 from experiments.lib import cli
 from experiments.studies import fig7_map_plots as plots
-from experiments.studies.fig7_map_report import PYBRAIN_VARIANT
+from experiments.studies.fig7_design import META_FILE, PYBRAIN_VARIANT, read_meta, read_runs
 
 
 def balancing_centres(folder: Path, group: str, variant: dict) -> np.ndarray:
     """``(N, 3)`` final centres (bias, angle, omega weights) of ``group``'s balancing runs."""
-    d = np.load(folder / "runs.npz")
+    d = read_runs(folder)
     keep = ((d["group"] == group) & (d["variant_index"] == variant["index"])
             & (d["centre_return"] >= variant["num_steps"] / 4))
     return d["centre"][keep]
@@ -49,10 +48,10 @@ def main(argv=None) -> dict:
                    help="angle low,high,bias low,high of the slice (default: a box around "
                         "the centres, twice their range)")
     args = p.parse_args(argv)
-    meta = json.loads((args.folder / "meta.json").read_text())
+    meta = read_meta(args.folder)
     variant = next((v for v in meta["variants"] if v["name"] == args.variant), None)
     if variant is None:
-        p.error(f"variant {args.variant!r} is not in {args.folder}/meta.json")
+        p.error(f"variant {args.variant!r} is not in {args.folder}/{META_FILE}")
     centres = balancing_centres(args.folder, args.group, variant)
     if not len(centres):
         p.error(f"{args.group} has no balancing final centre in {args.folder}")

@@ -19,7 +19,8 @@ Modules, one job each:
 * :mod:`.rollout` -- episodes of any env under any policy (``lax.scan`` over ``env.step``);
 * :mod:`.task` -- :class:`Pendulum`, env + controller as a fitness function, and
   :func:`pybrain_pendulum`, the author's public PyBrain pole as a configuration of it;
-* :mod:`.variants` -- many variants in one compiled rollout (constants as traced values).
+* :mod:`.traced_constants` -- many pendulums in one compiled rollout (constants as traced
+  values).
 
 Physics (both simulators): point-mass-like pole, 1 kg at 1 m (tiny inertia ``POLE_INERTIA``
 about its centre of mass so MuJoCo has a valid body), g = 9.81 m/s^2, viscous joint damping

@@ -1,12 +1,12 @@
-"""Many pendulum variants in one compiled rollout: the physical constants as traced values.
+"""Many pendulums in one compiled rollout: the physical constants as traced values.
 
-A :class:`Variant` holds everything that differs between the pendulums of the Fig. 7 map
-(docs/lab-notes/FIG7_PREREGISTRATION.md): pole inertia and m g l, motor, viscous and Coulomb
-friction, the controller's input scales and the episode length. Its leaves may be arrays
-with a batch axis, one variant per rollout, so a single ``jit`` serves every variant of a
-shape group. :func:`returns` steps the analytic twin's equations
-(:func:`~.simulators.joint_step`, Coulomb friction included) under the paper's controller
-for ``max_steps`` steps and counts the reward of the first ``num_steps`` of each rollout.
+A :class:`Variant` holds everything that may differ between pendulums of one batch: pole
+inertia and m g l, motor, viscous and Coulomb friction, the controller's input scales and
+the episode length. Its leaves may be arrays with a batch axis, one variant per rollout, so
+a single ``jit`` serves every variant of a shape group. :func:`returns` steps the analytic
+twin's equations (:func:`~.simulators.joint_step`, Coulomb friction included) under the
+paper's controller for ``max_steps`` steps and counts the reward of the first ``num_steps``
+of each rollout.
 """
 from __future__ import annotations
 
