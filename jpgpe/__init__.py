@@ -28,6 +28,7 @@ __version__ = "1.0.0"
 
 #: every registered strategy class, by name (a snapshot at import; :func:`registered` is live)
 STRATEGIES = {name: entry.cls for name, entry in registered().items()}
+globals().update(STRATEGIES)  # a strategy module added to jpgpe/strategies/ is jpgpe.<Name>
 
 __all__ = [
     "PGPE", "MPGPE", "SysMPGPE", "ES", "MixturePGPE", "Mixture", "MixtureHyperparams",
@@ -36,3 +37,4 @@ __all__ = [
     "CheckpointError", "distributions", "kernels", "loop", "normalization", "optimizers",
     "presets", "rl", "strategies", "tasks", "transforms", "tuning", "STRATEGIES",
 ]
+__all__ += [name for name in STRATEGIES if name not in __all__]

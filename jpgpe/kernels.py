@@ -54,10 +54,11 @@ def floor(params: dict) -> dict:
             "stds": jnp.maximum(params["stds"], MIN_STD)}
 
 
-def use_fused(plain_step: bool, symmetric: bool, num_components: int, num_pairs: int) -> bool:
-    """Whether an update can take :func:`fused_update`: the plain step, and one component
-    per parameter moved (symmetric sampling with K = 1 or a single pair)."""
-    return plain_step and symmetric and (num_components == 1 or num_pairs == 1)
+def use_fused(plain_step: bool, num_components: int, num_pairs: int) -> bool:
+    """Whether a symmetric-pairs update can take :func:`fused_update`: the plain step, and
+    one component per parameter moved (K = 1 or a single pair). Baseline samples move
+    every component: they always take :func:`dense_update`."""
+    return plain_step and (num_components == 1 or num_pairs == 1)
 
 
 def dense_update(optimizer, opt_state, mixture: Mixture, grads: dict, lr: dict, ok: Array):

@@ -4,12 +4,21 @@ from __future__ import annotations
 
 import json
 import os
+import pathlib
+import shutil
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
 
+import jpgpe
 from jpgpe import checkpoint as ckpt
+from jpgpe.tasks.rastrigin import rastrigin
+
+#: a run checkpoint written by jpgpe 0.2.0: SysMPGPE(4, (-5.12, 5.12), num_components=3),
+#: 2 runs, 40 evaluations, 2 log points, key(0)
+V02 = pathlib.Path(__file__).parent / "data" / "checkpoint_v0.2.npz"
 
 TREE = {"a": np.arange(6.0).reshape(2, 3), "b": (np.int32(7), np.array([True, False]))}
 PRINT = {"strategy": "PGPE(3)", "num_runs": 2}
@@ -115,3 +124,37 @@ def test_the_header_is_plain_json(tmp_path):
     assert header["fingerprint"] == PRINT and header["extra"] == {"chunks_done": 3}
     assert header["leaves"] == [[[2, 3], "float64"], [[], "int32"], [[2], "bool"]]
     assert "PyTreeDef" in header["treedef"]
+
+
+def test_the_strategy_is_named_first_when_it_differs(tmp_path):
+    path = str(tmp_path / "c.npz")
+    ckpt.save(path, TREE, {"a_first": 1, "strategy": {"strategy": "PGPE"}})
+    with pytest.raises(ckpt.CheckpointError) as err:
+        ckpt.load(path, TREE, {"a_first": 2, "strategy": {"strategy": "SysMPGPE"}})
+    msg = str(err.value)
+    assert msg.index("strategy: checkpoint has") < msg.index("a_first:")
+
+
+def test_a_checkpoint_of_jpgpe_0_2_is_refused_with_the_reason(tmp_path):
+    path = tmp_path / "old.npz"
+    shutil.copy(V02, path)
+    strategy = jpgpe.SysMPGPE(4, (-5.12, 5.12), num_components=3)
+    with pytest.raises(ckpt.CheckpointError, match=r"written by jpgpe 0\.x; this jpgpe writes "
+                       r"format 1 and cannot resume it .*delete the file to start afresh"):
+        jpgpe.optimize(strategy, rastrigin, jax.random.key(0), num_evaluations=40,
+                       num_runs=2, num_log_points=2, checkpoint_path=str(path), resume=True,
+                       progress=False)
+
+
+def test_a_format_1_run_checkpoint_resumes_and_names_its_strategy_by_fields(tmp_path):
+    path = str(tmp_path / "run.npz")
+    strategy = jpgpe.SysMPGPE(4, (-5.12, 5.12), num_components=3)
+    kw = dict(num_evaluations=40, num_runs=2, num_log_points=2, checkpoint_path=path,
+              progress=False)
+    first = jpgpe.optimize(strategy, rastrigin, jax.random.key(0), **kw)
+    header = json.loads(str(np.load(path)["__header__"]))["fingerprint"]
+    assert header["format"] == ckpt.FORMAT
+    assert header["strategy"] == {**strategy.fingerprint()} and header["strategy"]["num_components"] == 3
+    again = jpgpe.optimize(jpgpe.SysMPGPE(4, (-5.12, 5.12), num_components=3), rastrigin,
+                           jax.random.key(0), resume=True, **kw)
+    np.testing.assert_array_equal(first.best_reward, again.best_reward)

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 import jpgpe
-from jpgpe.es import ESAsk
+from jpgpe.strategies.es import ESAsk
 
 
 def test_parents_are_the_best_mu_offspring_best_first():
@@ -128,11 +128,11 @@ def test_es_beats_random_search_at_equal_budget_on_a_sphere():
     assert np.all(np.asarray(sphere(res.center_params)) < random_best / 1000)
 
 
-def test_the_state_keeps_its_dtype():
-    """A float32 ES under x64 keeps float32 offspring, steps and parents; float64 stays."""
-    with jax.enable_x64(True):
-        for dtype in (jnp.float32, jnp.float64):
-            s = jpgpe.ES(3, (-1.0, 1.0), num_parents=2, num_offspring=5, dtype=dtype)
+def test_the_state_follows_jaxs_default_float():
+    """float32 offspring, steps and parents by default; float64 under x64."""
+    for x64, dtype in ((False, jnp.float32), (True, jnp.float64)):
+        with jax.enable_x64(x64):
+            s = jpgpe.ES(3, (-1.0, 1.0), num_parents=2, num_offspring=5)
             state = s.init(jax.random.key(0))
             offspring, ask = s.ask(jax.random.key(1), state)
             new = s.tell(state, ask, jnp.arange(5.0, dtype=dtype))

@@ -4,8 +4,8 @@ The fused kernel runs for the paper's plain step when one component per paramete
 ``optax.sgd(1.0)`` is the same step through the dense path. Over every configuration of
 switches the fused kernel serves, both must give the same new state from the same state
 and rewards, at every update of a long run that includes batches with NaN rewards and
-batches where no reward is finite. (Whole trajectories are not compared: without reward
-normalisation they are chaotic, so rounding-level differences grow.)
+batches where no reward is finite. (Whole trajectories are not compared: they are chaotic,
+so rounding-level differences grow.)
 """
 import jax
 import jax.numpy as jnp
@@ -20,9 +20,9 @@ N = 5
 
 # (num_components, num_pairs) pairs the fused kernel serves
 FUSED_SIZES = [(1, 1), (1, 3), (4, 1)]
-# (sigma_positive_only, normalize, max_reward)
-SWITCHES = [(True, True, None), (True, True, 0.0), (False, True, None), (True, False, None),
-            (False, False, None)]
+# (sigma_positive_only, max_reward, min_factor)
+SWITCHES = [(True, None, None), (True, 0.0, None), (False, None, None), (True, None, -1.0),
+            (False, 0.0, -1.0)]
 
 
 def flaky_sphere(x):
@@ -53,18 +53,18 @@ def both_paths(dense, fused, key, num_updates):
     return jax.lax.scan(step, state, jax.random.split(key, num_updates))
 
 
-def make(k, p, sigma_positive_only, normalize, max_reward, optimizer=None):
-    return jpgpe.MixturePGPE(N, (-2.0, 2.0), num_components=k, num_pairs=p,
-                             sigma_positive_only=sigma_positive_only, normalize=normalize,
-                             max_reward=max_reward, optimizer=optimizer,
-                             lr_mu=0.3, lr_sigma=0.2, lr_pi=0.2)
+def make(k, p, sigma_positive_only, max_reward, min_factor, optimizer=None):
+    return jpgpe.SysMPGPE(N, (-2.0, 2.0), num_components=k, num_pairs=p,
+                          sigma_positive_only=sigma_positive_only, max_reward=max_reward,
+                          min_factor=min_factor, optimizer=optimizer,
+                          lr_mu=0.3, lr_sigma=0.2, lr_pi=0.2)
 
 
 @pytest.mark.parametrize("k, p", FUSED_SIZES)
-@pytest.mark.parametrize("sigma_positive_only, normalize, max_reward", SWITCHES)
-def test_fused_kernel_equals_dense_path(k, p, sigma_positive_only, normalize, max_reward):
-    fused = make(k, p, sigma_positive_only, normalize, max_reward)
-    dense = make(k, p, sigma_positive_only, normalize, max_reward, optimizer=optax.sgd(1.0))
+@pytest.mark.parametrize("sigma_positive_only, max_reward, min_factor", SWITCHES)
+def test_fused_kernel_equals_dense_path(k, p, sigma_positive_only, max_reward, min_factor):
+    fused = make(k, p, sigma_positive_only, max_reward, min_factor)
+    dense = make(k, p, sigma_positive_only, max_reward, min_factor, optimizer=optax.sgd(1.0))
     assert fused.fused and not dense.fused
     key = jax.random.key(4)
     final, (gap, same_count) = jax.jit(lambda k_: both_paths(dense, fused, k_, 120))(key)
@@ -80,9 +80,10 @@ def test_fused_is_chosen_by_what_the_update_needs():
     assert jpgpe.PGPE(3, num_pairs=8).fused
     assert jpgpe.SysMPGPE(3, num_pairs=1, optimizer=plain).fused  # the same step, explicit
     assert not jpgpe.SysMPGPE(3, num_pairs=2).fused  # two pairs may move two components
-    assert not jpgpe.MPGPE(3).fused  # baseline sampling moves every component
+    assert not hasattr(jpgpe.MPGPE(3), "fused")  # baseline samples move every component
     assert not jpgpe.SysMPGPE(3, optimizer=optax.adam(1.0)).fused  # a stateful step
-    assert kernels.use_fused(True, True, 1, 5) and not kernels.use_fused(False, True, 1, 1)
+    assert kernels.use_fused(True, 1, 5) and not kernels.use_fused(False, 1, 1)
+    assert not kernels.use_fused(True, 2, 2)
 
 
 def test_fused_update_writes_only_the_moving_entries():
@@ -93,12 +94,13 @@ def test_fused_update_writes_only_the_moving_entries():
                "stds": jnp.ones((1, 2))}
     grads = {"weights": jnp.ones((1, 2)), "means": jnp.ones((1, 2)), "stds": -jnp.ones((1, 2))}
     lr = {"weights": 0.5, "means": 2.0, "stds": 10.0}
-    new = kernels.fused_update(mix, entries, grads, mask, lr, 1e-3, 1e-6, jnp.asarray(True))
+    new = kernels.fused_update(mix, entries, grads, mask, lr, jnp.asarray(True))
     np.testing.assert_allclose(new.means, [[2.0, 1.0], [2.0, 3.0], [4.0, 7.0]])
-    np.testing.assert_allclose(new.stds, [[1e-3, 1.0], [1.0, 1.0], [1.0, 1e-3]])  # floored
+    floored = kernels.MIN_STD
+    np.testing.assert_allclose(new.stds, [[floored, 1.0], [1.0, 1.0], [1.0, floored]])
     w = np.asarray(new.weights)
     np.testing.assert_allclose(w.sum(0), 1.0, rtol=1e-6)
     np.testing.assert_allclose(w[0, 0] / w[1, 0], (1 / 3 + 0.5) / (1 / 3), rtol=1e-6)
-    same = kernels.fused_update(mix, entries, grads, mask, lr, 1e-3, 1e-6, jnp.asarray(False))
+    same = kernels.fused_update(mix, entries, grads, mask, lr, jnp.asarray(False))
     for x, y in zip(same, mix):
         np.testing.assert_array_equal(x, y)

@@ -11,16 +11,20 @@ from jpgpe import distributions as dist
 
 N = 6
 
-# name -> constructor of a small instance; every strategy of jpgpe.STRATEGIES appears here
-REGISTRY = {
-    "PGPE": lambda **kw: jpgpe.PGPE(N, (-2.0, 2.0), num_pairs=3, **kw),
-    "PGPE-baseline": lambda **kw: jpgpe.PGPE(N, (-2.0, 2.0), sampling="baseline", num_samples=3, **kw),
-    "MPGPE": lambda **kw: jpgpe.MPGPE(N, (-2.0, 2.0), num_components=4, num_samples=3, **kw),
-    "SysMPGPE": lambda **kw: jpgpe.SysMPGPE(N, (-2.0, 2.0), num_components=4, num_pairs=3, **kw),
-    "SysMPGPE-1pair": lambda **kw: jpgpe.SysMPGPE(N, (-2.0, 2.0), num_components=4, num_pairs=1, **kw),
-    "ES": lambda **kw: jpgpe.ES(N, (-2.0, 2.0), num_parents=3, num_offspring=8, **kw),
-}
-LR_FIELD = {"ES": "init_step"}
+
+
+def _examples():
+    """name -> constructor of a small instance, for every example of every registered
+    strategy (jpgpe.register(..., examples=)): adding a strategy adds its contract tests."""
+    out = {}
+    for name, entry in jpgpe.registered().items():
+        for suffix, kwargs in entry.examples.items():
+            make = lambda cls=entry.cls, kw=dict(kwargs), **extra: cls(N, (-2.0, 2.0), **kw, **extra)
+            out[f"{name}-{suffix}" if suffix else name] = make
+    return out
+
+
+REGISTRY = _examples()
 
 
 def rates(name, lr_mu, lr_sigma, lr_pi):
@@ -28,9 +32,37 @@ def rates(name, lr_mu, lr_sigma, lr_pi):
     return dict(lr_mu=lr_mu, lr_sigma=lr_sigma, **({} if name.startswith("PGPE") else {"lr_pi": lr_pi}))
 
 
-def test_registry_covers_every_strategy():
-    built = {type(make()).__name__ for make in REGISTRY.values()}
-    assert built >= set(jpgpe.STRATEGIES)
+def test_registry_covers_every_strategy_and_each_protocol_verb():
+    assert set(jpgpe.STRATEGIES) == {"PGPE", "MPGPE", "SysMPGPE", "ES"}
+    assert {type(make()).__name__ for make in REGISTRY.values()} == set(jpgpe.STRATEGIES)
+    for entry in jpgpe.registered().values():
+        assert not getattr(entry.cls, "__abstractmethods__", None), entry.name
+
+
+def test_register_refuses_what_is_not_a_strategy_and_name_clashes():
+    with pytest.raises(TypeError, match="Strategy subclass"):
+        jpgpe.register()(dict)
+    clash = type("PGPE", (jpgpe.SysMPGPE,), {})
+    with pytest.raises(ValueError, match="registered already"):
+        jpgpe.register()(clash)
+    assert jpgpe.registered()["PGPE"].cls is jpgpe.PGPE
+
+
+def test_a_strategy_missing_a_verb_cannot_be_built():
+    class NoCenter(jpgpe.Strategy):
+        population_size = 2
+
+        def default_hyperparams(self):
+            return ()
+
+        def init(self, key, hyperparams=None, mean=None):
+            return ()
+
+        def ask(self, key, state):
+            return jnp.zeros((2, 1)), ()
+
+    with pytest.raises(TypeError, match="center"):
+        NoCenter()
 
 
 def sphere(x):
@@ -83,8 +115,9 @@ def test_vmapped_runs_equal_runs_one_by_one(name):
 
 
 def test_vmap_over_learning_rates_is_one_sweep(name):
+    """The first hyperparameter (a step size: α_μ, the ES's initial step) swept in one vmap."""
     s = REGISTRY[name]()
-    field = LR_FIELD.get(name, "lr_mu")
+    field = s.default_hyperparams()._fields[0]
     values = jnp.array([0.05, 0.1, 0.4])
     hp = s.default_hyperparams()
     hps = hp._replace(**{field: values}, **{f: jnp.full(3, v) for f, v in hp._asdict().items() if f != field})
@@ -122,7 +155,7 @@ def test_optax_transformations_are_drop_in(name, optimizer):
 
 def test_default_optimizer_is_the_papers_plain_step():
     """One symmetric PGPE update by hand (Eq. 14-16 with m = best seen) vs the strategy."""
-    s = jpgpe.PGPE(3, (-1.0, 1.0), lr_mu=0.2, lr_sigma=0.1, baseline_decay=0.9)
+    s = jpgpe.PGPE(3, (-1.0, 1.0), lr_mu=0.2, lr_sigma=0.1)
     state = s.init(jax.random.key(0))
     state = state._replace(baseline=jnp.asarray(1.0), num_updates=jnp.asarray(5),
                            best_reward=jnp.asarray(4.0))
@@ -155,8 +188,7 @@ def test_sys_mpgpe_updates_only_the_chosen_components():
 
 def test_mpgpe_update_is_eq17_with_exact_responsibilities():
     with jax.enable_x64(True):
-        s = jpgpe.MPGPE(3, (-1.0, 1.0), num_components=4, lr_mu=0.1, lr_sigma=0.05, lr_pi=0.02,
-                        min_weight=0.0, dtype=jnp.float64)
+        s = jpgpe.MPGPE(3, (-1.0, 1.0), num_components=4, lr_mu=0.1, lr_sigma=0.05, lr_pi=0.02)
         state = s.init(jax.random.key(0))._replace(
             num_updates=jnp.asarray(2), baseline=jnp.asarray(1.0), best_reward=jnp.asarray(3.0))
         pop, ask = s.ask(jax.random.key(1), state)

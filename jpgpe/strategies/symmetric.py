@@ -71,8 +71,7 @@ class SysMPGPE(MixturePGPE):
     @property
     def fused(self) -> bool:
         """Whether updates take :func:`jpgpe.kernels.fused_update` (see :func:`kernels.use_fused`)."""
-        return kernels.use_fused(self.optimizer is None, True, self.num_components,
-                                 self.num_pairs)
+        return kernels.use_fused(self.optimizer is None, self.num_components, self.num_pairs)
 
     def sample_axes(self) -> dict[str, int]:
         return {"population": self.population_size, "pairs": self.num_pairs}
