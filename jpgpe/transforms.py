@@ -11,7 +11,7 @@ applies the transforms in order::
 
 The wrapped strategy is itself a :class:`~jpgpe.strategy.Strategy` (same population, state
 and ask), so ``optimize``, checkpoints and sweeps take it unchanged. Their evidence: the
-minimising study, ``docs/research/minimise-mixture.md``.
+minimising study, ``docs/research/minimise_mixture.md``.
 """
 from __future__ import annotations
 

@@ -2,7 +2,7 @@
 
 Every module of the map (:mod:`.fig7_map` and its ``_run``, ``_report``, ``_plots``, ``_mjx``
 and ``_slice`` parts) takes these from here, so none imports another for them. The design is
-the registered one (docs/research/fig7-map.md): 32 variants = pole {PyBrain box, ours} x
+the registered one (docs/research/fig7_map.md): 32 variants = pole {PyBrain box, ours} x
 friction {none, viscous 0.01, viscous 0.1, Coulomb 0.05} x input scaling {raw, PyBrain} x
 episode length {1001, 2000}, the motor in each (pole, friction)'s 3-reversal band, and five
 algorithm cells per variant, PGPE and SyS-MPGPE with K in {2, 3, 5, 10}.

@@ -1,6 +1,6 @@
 """The Fig. 7 map: PGPE and SyS-MPGPE on 32 pre-registered pendulum variants.
 
-The design, outcomes and analysis are fixed in docs/research/fig7-map.md; the design in code
+The design, outcomes and analysis are fixed in docs/research/fig7_map.md; the design in code
 is :mod:`experiments.studies.fig7_design` (32 variants, five algorithm cells each), run at
 the paper's Fig. 7 step sizes, one pair per update. Every run of every algorithm and variant
 advances in one compiled loop: per update each algorithm asks its pairs, all rollouts run in

@@ -2,7 +2,7 @@
 
 Reads ``runs.npz`` and ``meta.json`` of a :mod:`experiments.studies.fig7_map` folder and
 writes ``cells.csv``, ``summary.json``, ``map.png``, ``fig7.png`` and (``fig8_grid`` > 0)
-``fig8.png``. Outcomes and verdicts are those of docs/research/fig7-map.md (pre-registration
+``fig8.png``. Outcomes and verdicts are those of docs/research/fig7_map.md (pre-registration
 §4 and §6): a final centre *balances* when its return is at least T/4, *spins* when it does
 not and ends at least 2 full turns from the start.
 """
