@@ -1,13 +1,20 @@
-"""experiments.studies.readings_factorial (issue 15): the registered design, the criteria on
-hand-made cells, the time guard, and one tiny real batch."""
+"""experiments.studies.readings_factorial (docs/research/readings.md): the registered design,
+the criteria on hand-made cells, the time guard, one tiny real batch, and the study's strategy
+variants (experiments.studies.readings) against the library and a hand computation."""
 from __future__ import annotations
 
 import json
 
+import jax
+import jax.numpy as jnp
 import numpy as np
 import pytest
 
+import jpgpe
+from experiments.studies import readings
 from experiments.studies import readings_factorial as rf
+from jpgpe.strategies.mixture import MixtureHyperparams
+from jpgpe.tasks import rastrigin as ras
 
 N = 200
 TOP = 40.35329 * N  # the Rastrigin maximum at 200-D
@@ -119,12 +126,11 @@ def test_one_tiny_batch(tmp_path):
 def test_the_normaliser_levels_set_the_decay(normaliser, decay):
     cell = rf.Cell(0, "SysMPGPE", "pos", "-1", normaliser, "before", "wide", "fig2", "min")
     s = rf.build_strategy(cell, 4)
-    assert s.baseline_update == "before" and s.init_std == pytest.approx(2 * 1.024 / 2 ** 0.5)
+    assert s.baseline_timing == "before" and s.init_std == pytest.approx(2 * 1.024 / 2 ** 0.5)
     hp = rf.batch_hyperparams(s, [cell], 3, 4)
     np.testing.assert_allclose(hp.max_reward_decay, [decay] * 3)
     np.testing.assert_allclose(hp.lr_mu, [0.0125] * 3)
     assert np.all(np.isnan(hp.max_reward))
-
 
 
 def test_fewer_runs_are_the_first_registered_runs():
@@ -147,3 +153,82 @@ def test_analysing_again_keeps_the_runs_wall_time(tmp_path):
     time.sleep(1.5)
     rf.main(["--analyse", str(tmp_path)])
     assert json.loads((tmp_path / "manifest.json").read_text())["wall_s"] == first
+
+
+# ----------------------------------------------------------------- the strategy variants
+INTERVAL = (-5.12, 5.12)
+LIBRARY_READING = [  # (library strategy, the variant at the library's reading)
+    (jpgpe.SysMPGPE(6, INTERVAL, num_components=4), readings.ReadingSysMPGPE(6, INTERVAL, num_components=4)),
+    (jpgpe.SysMPGPE(6, INTERVAL, num_components=4, num_pairs=3, min_factor=-1.0),
+     readings.ReadingSysMPGPE(6, INTERVAL, num_components=4, num_pairs=3, min_factor=-1.0)),
+    (jpgpe.PGPE(6, INTERVAL, num_pairs=2), readings.ReadingSysMPGPE(6, INTERVAL, num_components=1,
+                                                                  num_pairs=2, lr_pi=1.0)),
+    (jpgpe.MPGPE(6, INTERVAL, num_components=4, num_samples=3),
+     readings.ReadingMPGPE(6, INTERVAL, num_components=4, num_samples=3)),
+]
+
+
+def test_the_hyperparams_extend_the_library_s():
+    assert readings.ReadingHyperparams._fields == MixtureHyperparams._fields + ("max_reward_decay",)
+    s = readings.ReadingSysMPGPE(4, INTERVAL, baseline_timing="before", max_reward_decay=0.5)
+    assert s.default_hyperparams().max_reward_decay == 0.5 and hash(s) != hash(
+        readings.ReadingSysMPGPE(4, INTERVAL))
+    with pytest.raises(ValueError, match="baseline_timing"):
+        readings.ReadingMPGPE(4, INTERVAL, baseline_timing="during")
+    with pytest.raises(ValueError, match="max_reward_decay"):
+        readings.ReadingSysMPGPE(4, INTERVAL, max_reward_decay=1.5)
+
+
+@pytest.mark.parametrize("library, variant", LIBRARY_READING, ids=lambda s: repr(s)[:30])
+def test_the_variants_at_the_library_s_reading_are_the_library(library, variant):
+    """γ_m = 1 and baseline "after": bit-identical states and curves to the library class,
+    with the factors per run (the known m in half the runs, two floors)."""
+    hp = variant.default_hyperparams()._replace(max_reward=jnp.array([jnp.nan, 300.0] * 2),
+                                               min_factor=jnp.array([-1.0, -1.0, -jnp.inf, -jnp.inf]))
+    lib_hp = MixtureHyperparams(*(jnp.broadcast_to(jnp.asarray(v), (4,)) for v in hp[:5]))
+    hp = hp._replace(max_reward_decay=jnp.ones(4), **lib_hp._asdict())
+    got = [jpgpe.optimize(s, ras.rastrigin, jax.random.key(3), num_evaluations=600, num_runs=4,
+                          hyperparams=h, num_log_points=5, progress=False)
+           for s, h in ((library, lib_hp), (variant, hp))]
+    np.testing.assert_array_equal(got[0].best_so_far, got[1].best_so_far)
+    for a, b in zip(jax.tree.leaves(got[0].final_state._replace(hyperparams=())),
+                    jax.tree.leaves(got[1].final_state._replace(hyperparams=()))):
+        np.testing.assert_array_equal(a, b)
+
+
+def _one_tell(strategy, baseline, best, rewards, hyperparams=None):
+    """``strategy``'s state after one tell from a state with the given b and best reward
+    (a later update: num_updates = 1)."""
+    state = strategy.init(jax.random.key(0), hyperparams)
+    state = state._replace(baseline=jnp.float32(baseline), best_reward=jnp.float32(best),
+                           num_updates=jnp.int32(1))
+    _, ask = strategy.ask(jax.random.key(1), state)
+    return strategy.tell(state, ask, jnp.asarray(rewards, jnp.float32))
+
+
+@pytest.mark.parametrize("variant, library", [
+    (readings.ReadingSysMPGPE, jpgpe.SysMPGPE), (readings.ReadingMPGPE, jpgpe.MPGPE)])
+@pytest.mark.parametrize("timing", ["after", "before"])
+def test_before_and_decay_by_hand(variant, library, timing):
+    """b0 = 0, best 10, rewards (3, 1): "before" uses b = 0.9·0 + 0.1·2 = 0.2 ("after": 0);
+    γ_m = 0.5 shrinks the best to b + 0.5 (10 − b). The update equals the library's from a
+    state with that b and the known m = that best."""
+    kw = dict(num_components=3, **({"num_pairs": 1} if library is jpgpe.SysMPGPE else {"num_samples": 2}))
+    b = 0.2 if timing == "before" else 0.0
+    m = b + 0.5 * (10.0 - b)
+    got = _one_tell(variant(4, INTERVAL, baseline_timing=timing, max_reward_decay=0.5, **kw),
+                    0.0, 10.0, [3.0, 1.0])
+    lib = library(4, INTERVAL, **kw)
+    want = _one_tell(lib, b, 10.0, [3.0, 1.0], lib.default_hyperparams()._replace(max_reward=m))
+    np.testing.assert_allclose(got.best_reward, m, rtol=1e-6)
+    np.testing.assert_allclose(got.baseline, 0.9 * 0.0 + 0.1 * 2.0, rtol=1e-6)  # both timings
+    for a, w in zip(got.mixture, want.mixture):
+        np.testing.assert_allclose(a, w, rtol=1e-5, atol=1e-7)
+    assert not np.allclose(got.mixture.weights, _one_tell(
+        variant(4, INTERVAL, **kw), 0.0, 10.0, [3.0, 1.0]).mixture.weights)  # the reading acts
+
+
+def test_a_new_best_refreshes_the_decaying_maximum():
+    s = readings.ReadingSysMPGPE(4, INTERVAL, num_components=3, max_reward_decay=0.5)
+    np.testing.assert_allclose(_one_tell(s, 0.0, 10.0, [30.0, 1.0]).best_reward, 30.0)
+    np.testing.assert_allclose(readings.running_maximum(-jnp.inf, 2.0, 0.0, 0.5), 2.0)

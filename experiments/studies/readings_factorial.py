@@ -1,7 +1,7 @@
-"""Issue 15's factorial: which reading of the paper's open choices reproduces Figs. 2-4.
+"""The readings factorial: which reading of the paper's open choices reproduces Figs. 2-4.
 
-Pre-registered in ``docs/lab-notes/READINGS_PREREGISTRATION.md`` (cells, criteria, fallback,
-analysis). A *reading* is one level of each of five choices the paper leaves open:
+The registered study of ``docs/research/readings.md`` (cells, criteria, fallback, analysis).
+A *reading* is one level of each of five choices the paper leaves open:
 
 * S, the σ rule: ``pos`` (σ moved only by pairs with a positive factor) or ``all``;
 * F, the σ/π factor floor: ``-1`` or ``none``;
@@ -9,6 +9,10 @@ analysis). A *reading* is one level of each of five choices the paper leaves ope
   ``decay`` (a running maximum decaying towards the baseline, γ_m = 0.99 per update);
 * B, the baseline timing: ``after`` (the factors use the old b) or ``before``;
 * I, the initial σ of the mixture: ``cell`` (d/√2, the default) or ``wide`` (2·d/√2).
+
+M = ``decay`` and B = ``before`` are not library options: the study's own strategy variants
+(:mod:`experiments.studies.readings`) add them to SyS-MPGPE and MPGPE, and PGPE runs as
+their SyS-MPGPE with K = 1 and α_π = 1 (the same maths as ``jpgpe.PGPE``).
 
 Each reading runs SyS-MPGPE, PGPE (no I: its cells collapse) and MPGPE at the Fig. 2 and the
 standard step sizes, maximising and minimising 200-D Rastrigin, 100 runs per cell. The cells
@@ -44,6 +48,7 @@ from jpgpe import presets
 
 from experiments import paper
 from experiments.lib import cli, plots, records
+from experiments.studies import readings
 
 EXPERIMENT = "readings_factorial"
 SIZES = paper.FIGURES["fig2"]  # Figs. 2-4 share n, runs and budget
@@ -55,12 +60,11 @@ FLOORS = {"-1": -1.0, "none": -math.inf}
 NORMALISERS = ("best", "known", "decay")
 #: γ_m of the ``decay`` normaliser (registered, not tuned)
 DECAY_M = 0.99
-BASELINE_TIMINGS = ("after", "before")
+BASELINE_TIMINGS = readings.BASELINE_TIMINGS
 #: initial σ of the mixture as a multiple of the default d/√2
 INIT_SIGMAS = {"cell": 1.0, "wide": 2.0}
 ALPHAS = ("fig2", "standard")
 DIRECTIONS = ("max", "min")
-BASELINE_DECAY = 0.9
 
 #: the committed ES comparators (results/fig3_rastrigin_min/es.npz, fig4_rastrigin_max_es/es.npz)
 ES_FIG3_MEDIAN_F = 39.28
@@ -144,12 +148,19 @@ def batches(cells: list[Cell]) -> list[list[Cell]]:
 
 
 def build_strategy(cell: Cell, n: int):
+    """The cell's static configuration: a :mod:`~experiments.studies.readings` variant in the
+    paper's protocol (one pair or sample per update; F, M and α come per run)."""
     low, high = paper.RASTRIGIN_INTERVAL
-    kwargs = dict(sigma_positive_only=SIGMA_RULES[cell.sigma_rule], baseline_update=cell.baseline)
-    if cell.algorithm != "PGPE":
-        d = (high - low) / paper.NUM_COMPONENTS
-        kwargs["init_std"] = INIT_SIGMAS[cell.init_sigma] * d / math.sqrt(2.0)
-    return paper.build(cell.algorithm, n, paper.RASTRIGIN_INTERVAL, **kwargs)
+    kwargs = dict(sigma_positive_only=SIGMA_RULES[cell.sigma_rule], baseline_timing=cell.baseline,
+                  min_factor=paper.PAPER_MIN_FACTOR)
+    if cell.algorithm == "PGPE":
+        return readings.ReadingSysMPGPE(n, (low, high), num_components=1, lr_pi=1.0, **kwargs)
+    d = (high - low) / paper.NUM_COMPONENTS
+    kwargs.update(num_components=paper.NUM_COMPONENTS,
+                  init_std=INIT_SIGMAS[cell.init_sigma] * d / math.sqrt(2.0))
+    if cell.algorithm == "MPGPE":
+        return readings.ReadingMPGPE(n, (low, high), **kwargs)
+    return readings.ReadingSysMPGPE(n, (low, high), **kwargs)
 
 
 def batch_hyperparams(strategy, cells: list[Cell], runs: int, n: int):
@@ -162,11 +173,9 @@ def batch_hyperparams(strategy, cells: list[Cell], runs: int, n: int):
         known = ras.rastrigin_max(n) if c.direction == "max" else 0.0  # in reward units
         values = dict(lr_mu=r["lr_mu"], lr_sigma=r["lr_sigma"],
                       lr_pi=r["lr_pi"] if c.algorithm != "PGPE" else 1.0,
-                      baseline_decay=BASELINE_DECAY,
                       max_reward=known if c.normaliser == "known" else math.nan,
                       min_factor=FLOORS[c.floor],
-                      max_reward_decay=DECAY_M if c.normaliser == "decay" else 1.0,
-                      prune_below=0.0)  # not a factor: the library's default (never)
+                      max_reward_decay=DECAY_M if c.normaliser == "decay" else 1.0)
         for k in cols:
             cols[k] += [values[k]] * runs
     return type(strategy.default_hyperparams())(**{k: np.asarray(v) for k, v in cols.items()})
@@ -462,7 +471,7 @@ def finish(out: Path, recs: list[dict], finals: dict, n: int, meta: dict, timing
             plot_readings(out / "readings.png", analysis, recs)
     except Exception as exc:  # a plot must not cost the numbers
         print("plot failed:", exc)
-    records.write_manifest(out, meta, figure="issue15", experiment=EXPERIMENT)
+    records.write_manifest(out, meta, figure="study", experiment=EXPERIMENT)
     return summary
 
 
@@ -501,7 +510,7 @@ def main(argv=None) -> dict:
     import jax
 
     meta = records.metadata(args, task=f"rastrigin-{args.dims}d",
-                            preregistration="docs/lab-notes/READINGS_PREREGISTRATION.md",
+                            preregistration="docs/research/readings.md",
                             devices=[str(d) for d in jax.devices()],
                             commit_env=os.environ.get("JPGPE_COMMIT"))
     start = time.time()
