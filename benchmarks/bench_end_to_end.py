@@ -51,7 +51,7 @@ import sys  # noqa: E402
 import tempfile  # noqa: E402
 from pathlib import Path  # noqa: E402
 
-from experiments.lib import tables  # noqa: E402
+from tools import reporting  # noqa: E402
 
 from benchmarks import common  # noqa: E402
 
@@ -298,7 +298,7 @@ def main(argv=None) -> int:
 
     doc = json.loads(path.read_text())
     print()
-    tables.print_table(doc["figures"], ["figure", "status", "exit_status", "import_s", "wall_s",
+    reporting.print_table(doc["figures"], ["figure", "status", "exit_status", "import_s", "wall_s",
                                         "reproduce_wall_s", "loadavg_1m_before", "invocation"],
                        title="end to end: " + ("--quick sizes" if args.quick else "paper sizes"),
                        align="right")

@@ -27,7 +27,7 @@ from __future__ import annotations
 import sys
 
 from experiments import paper
-from experiments.lib import records, tables
+from tools import reporting
 
 from benchmarks import common
 
@@ -139,7 +139,7 @@ def main(argv=None):
     calls["evosax.PGPE"], c = evosax_runs(n, updates, rastrigin, runs, jax.random.fold_in(key, 7),
                                           args.unroll)
     info["evosax.PGPE"] = {"compile_s": c, "strategy": "evosax.algorithms.PGPE(population_size=2) defaults",
-                           "evosax_version": records.version_of("evosax")}
+                           "evosax_version": reporting.version_of("evosax")}
 
     means = jax.random.uniform(jax.random.fold_in(key, 9), (runs, n), minval=BOX[0], maxval=BOX[1])
     f_keys = jax.random.split(jax.random.fold_in(key, 10), runs)
@@ -158,7 +158,7 @@ def main(argv=None):
         "jpgpe_PGPE_over_floor": common.paired_ratio(t["floor"], t["jpgpe.PGPE"]),
         "evosax_PGPE_over_floor": common.paired_ratio(t["floor"], t["evosax.PGPE"]),
     }
-    tables.print_table(rows, ["variant", "compile_s", "median_s", "iqr_s", "us_per_update",
+    reporting.print_table(rows, ["variant", "compile_s", "median_s", "iqr_s", "us_per_update",
                               "evals_per_s"], align="right")
     common.print_ratios(ratios)
     targets = {"jpgpe PGPE >= 2x evosax PGPE": ratios["jpgpe_PGPE_over_evosax_PGPE"]["median"] >= 2.0,

@@ -33,7 +33,7 @@ device's random-number rate the strategy achieves.
 """
 from __future__ import annotations
 
-from experiments.lib import tables
+from tools import reporting
 
 from benchmarks import common
 
@@ -150,7 +150,7 @@ def main(argv=None):
             done = [r for r in rows if r["dim"] == n and r["pairs"] == P]
             print(f"  n={n:5d} P={P:6d}: " + ", ".join(
                 f"{r['strategy']} {r['evals_per_s']:.3g} evals/s" for r in done), flush=True)
-    tables.print_table(rows, ["strategy", "dim", "pairs", "updates", "compile_s", "us_per_update",
+    reporting.print_table(rows, ["strategy", "dim", "pairs", "updates", "compile_s", "us_per_update",
                               "evals_per_s", "achieved_GB_per_s", "fraction_of_copy_bw",
                               "draws_us_per_update", "fraction_of_draw_rate"], align="right")
     path = common.write_json("large_batch", {

@@ -39,7 +39,7 @@ import time
 import numpy as np
 
 from experiments import paper
-from experiments.lib import tables
+from tools import reporting
 
 from benchmarks import common
 
@@ -177,7 +177,7 @@ def main(argv=None):
     for r in rows:
         if r["loop"] in ref:
             r["vs_PGPE"] = r["evals_per_s"] / ref[r["loop"]]
-    tables.print_table(rows, ["strategy", "loop", "population", "updates", "compile_s",
+    reporting.print_table(rows, ["strategy", "loop", "population", "updates", "compile_s",
                               "call_overhead_s", "median_s", "iqr_s", "us_per_update",
                               "evals_per_s", "vs_PGPE"], align="right")
     path = common.write_json("paper_protocol", {

@@ -45,7 +45,7 @@ from pathlib import Path
 
 import numpy as np
 
-from experiments.lib import records, tables
+from tools import reporting
 
 _DTYPE_BYTES = {"f64": 8, "f32": 4, "f16": 2, "bf16": 2, "s64": 8, "u64": 8, "s32": 4, "u32": 4,
                 "s16": 2, "u16": 2, "s8": 1, "u8": 1, "pred": 1, "c64": 8, "c128": 16}
@@ -389,7 +389,7 @@ def main(argv=None):
     bad = set(jacobians) - {"sparse", "dense", "auto"} or set(sims) - {"analytic", "mjx"}
     if bad or not jacobians:
         p.error(f"unknown --mjx-jacobian / --simulators value(s): {sorted(bad)}")
-    out = args.out or records.RESULTS_ROOT / ("_scratch/pendulum_bench" if quick else "pendulum_bench")
+    out = args.out or reporting.RESULTS_ROOT / ("_scratch/pendulum_bench" if quick else "pendulum_bench")
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     dump_dir = None
@@ -434,12 +434,12 @@ def main(argv=None):
         t["GB/s hlo"] = m["achieved_GB_per_s"].get("hlo_bytes_per_step")
         t["GB/s min36"] = m["achieved_GB_per_s"]["min_bytes_per_step"]
         table.append(t)
-    tables.print_table(table, title="pendulum rollout throughput (median of reps) and byte model")
+    reporting.print_table(table, title="pendulum rollout throughput (median of reps) and byte model")
 
     # the machine may be shared: record how busy it was (1-, 5-, 15-minute load averages)
-    meta = records.metadata(args, mujoco=mujoco.__version__, dtype=jnp.dtype(dtype).name,
+    meta = reporting.metadata(args, mujoco=mujoco.__version__, dtype=jnp.dtype(dtype).name,
                             load_average=list(os.getloadavg()))
-    records.write_json(out / "bench.json", {"rows": rows, "copy_bandwidth": copy, "meta": meta},
+    reporting.write_json(out / "bench.json", {"rows": rows, "copy_bandwidth": copy, "meta": meta},
                        allow_nan=True)
     return {"rows": rows, "out": str(out), "copy_bandwidth": copy}
 

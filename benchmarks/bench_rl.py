@@ -24,7 +24,7 @@ from __future__ import annotations
 import statistics
 import time
 
-from experiments.lib import tables
+from tools import reporting
 
 from benchmarks import common
 
@@ -112,7 +112,7 @@ def main(argv=None) -> int:
             print(f"# {name} pairs={n}: {rows[-1]['optimize_steps_per_s']:.3g} steps/s "
                   f"through optimize, {rows[-1]['rollouts_steps_per_s']:.3g} rollouts alone",
                   flush=True)
-    tables.print_table(rows, ["env", "pairs", "num_params", "rollouts_steps_per_s",
+    reporting.print_table(rows, ["env", "pairs", "num_params", "rollouts_steps_per_s",
                                "optimize_steps_per_s", "optimize_over_rollouts",
                                "optimize_first_s"])
     path = common.write_json(NAME, {"rows": rows, "skipped": skipped, "config": {

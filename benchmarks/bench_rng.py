@@ -14,7 +14,7 @@ import time
 
 import numpy as np
 
-from experiments.lib import tables
+from tools import reporting
 
 from benchmarks import common
 
@@ -73,7 +73,7 @@ def main(argv=None):
     base = rows[0]["us_per_update"]
     for r in rows:
         r["vs_threefry_normal"] = r["us_per_update"] / base
-    tables.print_table(rows, ["impl", "method", "us_per_update", "vs_threefry_normal"],
+    reporting.print_table(rows, ["impl", "method", "us_per_update", "vs_threefry_normal"],
                        align="right")
     path = common.write_json("rng", {"config": {"runs": args.runs, "dim": args.dim,
                                                 "updates": updates, "repeats": repeats},

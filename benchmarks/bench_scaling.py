@@ -31,7 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
-from experiments.lib import tables
+from tools import reporting
 
 from benchmarks import common
 
@@ -141,7 +141,7 @@ def main(argv=None):
         r["efficiency"] = r["evals_per_s"] / (base[(r["strategy"], r["shard"])] * r["devices"] / counts[0])
         check = checks[r["devices"]][f"{r['strategy']}/{r['shard']}"]
         r["same_as_1"] = "equal" if check["equal"] else ("close" if check["close"] else "DIFFERENT")
-    tables.print_table(rows, ["strategy", "shard", "devices", "runs", "pairs", "median_s",
+    reporting.print_table(rows, ["strategy", "shard", "devices", "runs", "pairs", "median_s",
                               "evals_per_s", "efficiency", "same_as_1"], align="right")
     path = common.write_json("scaling", {"config": {k: getattr(args, k) for k in (
         "runs", "pairs", "dim", "updates", "repeats", "cpu", "quick")}, "devices": counts,

@@ -25,7 +25,7 @@ from __future__ import annotations
 import time
 
 from experiments import paper
-from experiments.lib import tables
+from tools import reporting
 
 from benchmarks import common
 
@@ -128,7 +128,7 @@ def main(argv=None):
         r, q = measure(args, evals)
         rows += r
         ratios.update(q)
-    tables.print_table(rows, ["strategy", "loop", "evals_per_run", "first_s", "median_s",
+    reporting.print_table(rows, ["strategy", "loop", "evals_per_run", "first_s", "median_s",
                               "iqr_s", "evals_per_s"], align="right")
     print("\nspeed ratios, median of per-repeat ratios [q1, q3] (> 1: the first is faster):")
     for k, r in ratios.items():

@@ -3,14 +3,14 @@
 Every benchmark script in this package:
 
 * describes the machine it ran on (:func:`machine_info`: CPU model and cores, JAX backend
-  and devices, library versions, UTC date; from :mod:`experiments.lib.records`);
+  and devices, library versions, UTC date; from :mod:`tools.reporting`);
 * separates compile time from run time: a compiled function is timed once as a warm-up
   (compile + first run) and then ``repeats`` times; it reports the **median** and the
   inter-quartile range of those repeats, never the minimum;
 * when it compares variants, interleaves their repeats (A, B, C, A, B, C, ...) so that
   noise from other work on a shared machine hits every variant alike, and quotes ratios
   measured side by side in one process;
-* prints a table (:mod:`experiments.lib.tables`) and writes
+* prints a table (:mod:`tools.reporting`) and writes
   ``benchmarks/results/<name>-<backend>.json`` (or ``--out``).
 
 The update the benchmarks time is jpgpe's own (:mod:`jpgpe.loop.steps`); the strategies'
@@ -29,9 +29,9 @@ from typing import Callable, Mapping, Sequence
 
 import numpy as np
 
-from experiments.lib import records
+from tools import reporting
 
-ROOT = records.REPO_ROOT
+ROOT = reporting.REPO_ROOT
 RESULTS = Path(__file__).resolve().parent / "results"
 #: the distributions whose versions a result records (None where not installed)
 VERSIONED = ("jax", "jaxlib", "jpgpe", "optax", "numpy", "evosax")
@@ -43,10 +43,10 @@ def jpgpe_source() -> dict:
     import jpgpe
 
     folder = Path(jpgpe.__file__).resolve().parent
-    info = {"path": str(folder), "git_commit": records.git("rev-parse", "--short", "HEAD",
+    info = {"path": str(folder), "git_commit": reporting.git("rev-parse", "--short", "HEAD",
                                                            cwd=folder)}
     if info["git_commit"] is not None:
-        info["uncommitted_changes"] = bool(records.git("status", "--porcelain", "--", ".",
+        info["uncommitted_changes"] = bool(reporting.git("status", "--porcelain", "--", ".",
                                                        cwd=folder))
     if os.environ.get("JPGPE_SNAPSHOT_OF"):  # a copy made with `git archive <commit> jpgpe`
         info["snapshot_of_commit"] = os.environ["JPGPE_SNAPSHOT_OF"]
@@ -56,11 +56,11 @@ def jpgpe_source() -> dict:
 def machine_info() -> dict:
     """What the numbers were measured on, under the keys of the benchmark JSON files.
 
-    An adapter over :func:`experiments.lib.records.machine_info` (which names the CPU
+    An adapter over :func:`tools.reporting.machine_info` (which names the CPU
     ``cpu`` and the backend ``jax_backend``): the benchmark files keep ``cpu_model`` and
     ``backend``, and add the date, versions, git commit and the imported jpgpe's source.
     """
-    m = records.machine_info()
+    m = reporting.machine_info()
     return {
         "date_utc": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
         "cpu_model": m["cpu"],
@@ -71,10 +71,10 @@ def machine_info() -> dict:
         "backend": m["jax_backend"],
         "devices": m["devices"],
         "num_devices": m["num_devices"],
-        "versions": {d: records.version_of(d) for d in VERSIONED},
+        "versions": {d: reporting.version_of(d) for d in VERSIONED},
         "x64": m["x64"],
         "xla_flags": m["xla_flags"],
-        "git_commit": records.git_commit(),
+        "git_commit": reporting.git_commit(),
         "jpgpe_source": jpgpe_source(),
     }
 
@@ -189,10 +189,10 @@ def enable_compilation_cache() -> str:
     """
     import tempfile
 
-    from experiments.lib import cli
+    from tools.compile_cache import use_compile_cache
 
     folder = tempfile.mkdtemp(prefix="jpgpe-bench-cache-")
-    cli.use_compile_cache(folder)
+    use_compile_cache(folder)
     return folder
 
 
@@ -308,4 +308,4 @@ def output_path(name: str, out: Path | None) -> Path:
 def write_json(name: str, payload: dict, out: Path | None = None) -> Path:
     """Write ``{"benchmark": name, "machine": machine_info(), **payload}``; returns the path."""
     doc = {"benchmark": name, "machine": machine_info(), **payload}
-    return records.write_json(output_path(name, out), doc, allow_nan=True)
+    return reporting.write_json(output_path(name, out), doc, allow_nan=True)

@@ -30,7 +30,7 @@ from __future__ import annotations
 import contextlib
 
 from experiments import paper
-from experiments.lib import tables
+from tools import reporting
 
 from benchmarks import common
 
@@ -360,7 +360,7 @@ def main(argv=None):
         timed = common.interleaved(calls, repeats)
         rows = [{"experiment": name, "variant": label, "us_per_update": 1e6 * st["median_s"] / steps,
                  "iqr_us": 1e6 * st["iqr_s"] / steps} for label, st in timed.items()]
-        tables.print_table(rows, ["experiment", "variant", "us_per_update", "iqr_us"],
+        reporting.print_table(rows, ["experiment", "variant", "us_per_update", "iqr_us"],
                            align="right")
         results[name] = rows
     path = common.write_json("microbench", {"config": {"runs": RUNS, "num_params": N, "num_components": K,

@@ -46,7 +46,7 @@ from __future__ import annotations
 import re
 
 from experiments import paper
-from experiments.lib import tables
+from tools import reporting
 
 from benchmarks import common
 
@@ -249,7 +249,7 @@ def main(argv=None):
                          "share_of_full_step": (net * updates / 1e6 / full) if full else None,
                          "iqr_us": 1e6 * st["iqr_s"] / updates, **meta[(a, pname)],
                          "all_s": st["all_s"]})
-    tables.print_table(rows, ["strategy", "piece", "us_per_update", "net_us_per_update",
+    reporting.print_table(rows, ["strategy", "piece", "us_per_update", "net_us_per_update",
                               "share_of_full_step", "iqr_us", "compile_s"],
                        title="µs per update for all runs (net = minus the harness where it applies)",
                        align="right")

@@ -3,6 +3,8 @@
 * the library (``jpgpe/``) imports nothing from ``experiments/`` or ``benchmarks/``, has no
   module named for a figure and no ``FIGURES`` (the paper's setup is
   ``experiments/paper.py``);
+* ``benchmarks/`` does not import ``experiments.lib`` (shared tables and records are
+  ``tools/reporting.py``);
 * the modules of ``experiments/`` import one another without a cycle (imports inside
   functions count).
 """
@@ -99,3 +101,8 @@ def test_the_library_has_no_figure_setup():
         assert not re.search(r"fig(ure)?_?\d", path.stem), f"{name} is named for a figure"
         assert not re.search(r"\bFIGURES\b", path.read_text()), f"{name} mentions FIGURES"
 
+
+def test_benchmarks_do_not_import_experiment_helpers():
+    for name, path in modules("benchmarks").items():
+        bad = _touches(imported(path), "experiments.lib")
+        assert not bad, f"{name} imports {sorted(bad)}"

@@ -20,6 +20,7 @@ from typing import Any, Mapping, Sequence
 from jpgpe import presets
 
 from experiments import paper
+from tools.compile_cache import use_compile_cache
 
 from . import records
 
@@ -146,25 +147,12 @@ def make_parser(experiment: str, description: str | None = None, *, module: str,
 
 
 def add_compile_cache_option(parser: argparse.ArgumentParser) -> None:
-    """``--compile-cache DIR``: keep XLA executables in DIR (see :func:`use_compile_cache`)."""
+    """``--compile-cache DIR``: keep XLA executables in DIR (see
+    :func:`tools.compile_cache.use_compile_cache`)."""
     parser.add_argument("--compile-cache", type=Path, default=None, metavar="DIR",
                         help="keep compiled XLA programs in DIR (JAX's persistent "
                              "compilation cache): a second run with the same shapes loads "
                              "them instead of compiling; results are unchanged")
-
-
-def use_compile_cache(folder: Path | str | None) -> None:
-    """Turn on JAX's persistent compilation cache in ``folder`` (created), for every
-    program however quick its compilation; None leaves JAX's setting as it is."""
-    if folder is None:
-        return
-    import jax
-
-    folder = Path(folder)
-    folder.mkdir(parents=True, exist_ok=True)
-    jax.config.update("jax_compilation_cache_dir", str(folder))
-    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
-    jax.config.update("jax_persistent_cache_min_entry_size_bytes", -1)
 
 
 def figure_parser(figure: paper.Figure, experiment: str, description: str | None, *,
