@@ -299,9 +299,9 @@ def main(argv=None) -> int:
     doc = json.loads(path.read_text())
     print()
     reporting.print_table(doc["figures"], ["figure", "status", "exit_status", "import_s", "wall_s",
-                                        "reproduce_wall_s", "loadavg_1m_before", "invocation"],
-                       title="end to end: " + ("--quick sizes" if args.quick else "paper sizes"),
-                       align="right")
+                                           "reproduce_wall_s", "loadavg_1m_before", "invocation"],
+                          title="end to end: " + ("--quick sizes" if args.quick else "paper sizes"),
+                          align="right")
     print(f"total {doc['total_s']:.1f} s over the figures, {doc['total_with_startup_s']:.1f} s "
           f"with the start-up of {len(doc['invocations'])} invocation(s); "
           + ("complete" if doc["complete"] else f"not ok: {', '.join(doc['not_ok'])}")

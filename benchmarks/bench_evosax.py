@@ -159,7 +159,7 @@ def main(argv=None):
         "evosax_PGPE_over_floor": common.paired_ratio(t["floor"], t["evosax.PGPE"]),
     }
     reporting.print_table(rows, ["variant", "compile_s", "median_s", "iqr_s", "us_per_update",
-                              "evals_per_s"], align="right")
+                                 "evals_per_s"], align="right")
     common.print_ratios(ratios)
     targets = {"jpgpe PGPE >= 2x evosax PGPE": ratios["jpgpe_PGPE_over_evosax_PGPE"]["median"] >= 2.0,
                "SyS-MPGPE >= 0.5x jpgpe PGPE": ratios["SysMPGPE_over_jpgpe_PGPE"]["median"] >= 0.5}

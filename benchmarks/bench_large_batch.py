@@ -151,8 +151,8 @@ def main(argv=None):
             print(f"  n={n:5d} P={P:6d}: " + ", ".join(
                 f"{r['strategy']} {r['evals_per_s']:.3g} evals/s" for r in done), flush=True)
     reporting.print_table(rows, ["strategy", "dim", "pairs", "updates", "compile_s", "us_per_update",
-                              "evals_per_s", "achieved_GB_per_s", "fraction_of_copy_bw",
-                              "draws_us_per_update", "fraction_of_draw_rate"], align="right")
+                                 "evals_per_s", "achieved_GB_per_s", "fraction_of_copy_bw",
+                                 "draws_us_per_update", "fraction_of_draw_rate"], align="right")
     path = common.write_json("large_batch", {
         "config": {"pairs": pairs, "dims": dims, "work_elements_per_timing": work,
                    "repeats": repeats, "quick": args.quick, "num_runs": 1,

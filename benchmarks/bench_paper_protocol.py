@@ -178,8 +178,8 @@ def main(argv=None):
         if r["loop"] in ref:
             r["vs_PGPE"] = r["evals_per_s"] / ref[r["loop"]]
     reporting.print_table(rows, ["strategy", "loop", "population", "updates", "compile_s",
-                              "call_overhead_s", "median_s", "iqr_s", "us_per_update",
-                              "evals_per_s", "vs_PGPE"], align="right")
+                                 "call_overhead_s", "median_s", "iqr_s", "us_per_update",
+                                 "evals_per_s", "vs_PGPE"], align="right")
     path = common.write_json("paper_protocol", {
         "config": {"num_params": args.dim, "num_runs": args.runs, "evals_per_run_per_timing": evals,
                    "paper_budget_per_run": FIG2.evaluations, "repeats": repeats, "quick": args.quick,

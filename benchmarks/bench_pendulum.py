@@ -438,9 +438,9 @@ def main(argv=None):
 
     # the machine may be shared: record how busy it was (1-, 5-, 15-minute load averages)
     meta = reporting.metadata(args, mujoco=mujoco.__version__, dtype=jnp.dtype(dtype).name,
-                            load_average=list(os.getloadavg()))
+                              load_average=list(os.getloadavg()))
     reporting.write_json(out / "bench.json", {"rows": rows, "copy_bandwidth": copy, "meta": meta},
-                       allow_nan=True)
+                         allow_nan=True)
     return {"rows": rows, "out": str(out), "copy_bandwidth": copy}
 
 

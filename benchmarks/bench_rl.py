@@ -113,8 +113,8 @@ def main(argv=None) -> int:
                   f"through optimize, {rows[-1]['rollouts_steps_per_s']:.3g} rollouts alone",
                   flush=True)
     reporting.print_table(rows, ["env", "pairs", "num_params", "rollouts_steps_per_s",
-                               "optimize_steps_per_s", "optimize_over_rollouts",
-                               "optimize_first_s"])
+                                  "optimize_steps_per_s", "optimize_over_rollouts",
+                                  "optimize_first_s"])
     path = common.write_json(NAME, {"rows": rows, "skipped": skipped, "config": {
         "pairs": pairs, "updates": updates, "episode_length": length}}, args.out)
     print(f"wrote {path}")

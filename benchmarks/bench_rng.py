@@ -74,7 +74,7 @@ def main(argv=None):
     for r in rows:
         r["vs_threefry_normal"] = r["us_per_update"] / base
     reporting.print_table(rows, ["impl", "method", "us_per_update", "vs_threefry_normal"],
-                       align="right")
+                          align="right")
     path = common.write_json("rng", {"config": {"runs": args.runs, "dim": args.dim,
                                                 "updates": updates, "repeats": repeats},
                                      "rows": rows}, args.out)

@@ -142,7 +142,7 @@ def main(argv=None):
         check = checks[r["devices"]][f"{r['strategy']}/{r['shard']}"]
         r["same_as_1"] = "equal" if check["equal"] else ("close" if check["close"] else "DIFFERENT")
     reporting.print_table(rows, ["strategy", "shard", "devices", "runs", "pairs", "median_s",
-                              "evals_per_s", "efficiency", "same_as_1"], align="right")
+                                 "evals_per_s", "efficiency", "same_as_1"], align="right")
     path = common.write_json("scaling", {"config": {k: getattr(args, k) for k in (
         "runs", "pairs", "dim", "updates", "repeats", "cpu", "quick")}, "devices": counts,
         "rows": rows}, args.out)

@@ -129,7 +129,7 @@ def main(argv=None):
         rows += r
         ratios.update(q)
     reporting.print_table(rows, ["strategy", "loop", "evals_per_run", "first_s", "median_s",
-                              "iqr_s", "evals_per_s"], align="right")
+                                 "iqr_s", "evals_per_s"], align="right")
     print("\nspeed ratios, median of per-repeat ratios [q1, q3] (> 1: the first is faster):")
     for k, r in ratios.items():
         print(f"  {k:48s} {r['median']:.3f}  [{r['q1']:.3f}, {r['q3']:.3f}]")

@@ -44,10 +44,10 @@ def jpgpe_source() -> dict:
 
     folder = Path(jpgpe.__file__).resolve().parent
     info = {"path": str(folder), "git_commit": reporting.git("rev-parse", "--short", "HEAD",
-                                                           cwd=folder)}
+                                                             cwd=folder)}
     if info["git_commit"] is not None:
         info["uncommitted_changes"] = bool(reporting.git("status", "--porcelain", "--", ".",
-                                                       cwd=folder))
+                                                         cwd=folder))
     if os.environ.get("JPGPE_SNAPSHOT_OF"):  # a copy made with `git archive <commit> jpgpe`
         info["snapshot_of_commit"] = os.environ["JPGPE_SNAPSHOT_OF"]
     return info

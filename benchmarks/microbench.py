@@ -361,7 +361,7 @@ def main(argv=None):
         rows = [{"experiment": name, "variant": label, "us_per_update": 1e6 * st["median_s"] / steps,
                  "iqr_us": 1e6 * st["iqr_s"] / steps} for label, st in timed.items()]
         reporting.print_table(rows, ["experiment", "variant", "us_per_update", "iqr_us"],
-                           align="right")
+                              align="right")
         results[name] = rows
     path = common.write_json("microbench", {"config": {"runs": RUNS, "num_params": N, "num_components": K,
                                                        "updates_per_timing": updates, "repeats": repeats},

@@ -250,9 +250,9 @@ def main(argv=None):
                          "iqr_us": 1e6 * st["iqr_s"] / updates, **meta[(a, pname)],
                          "all_s": st["all_s"]})
     reporting.print_table(rows, ["strategy", "piece", "us_per_update", "net_us_per_update",
-                              "share_of_full_step", "iqr_us", "compile_s"],
-                       title="µs per update for all runs (net = minus the harness where it applies)",
-                       align="right")
+                                 "share_of_full_step", "iqr_us", "compile_s"],
+                          title="µs per update for all runs (net = minus the harness where it applies)",
+                          align="right")
     for sname in strategies:
         ops = meta.get((sname, "full step"), {}).get("hlo_body_ops")
         if ops:
