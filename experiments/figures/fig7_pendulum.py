@@ -12,7 +12,7 @@ A run *balances* when its return is at least ``experiments.paper.BALANCE_FRACTIO
 quarter of the episode, 500 of 2000 steps in the zone). Why a quarter: pure spinning visits
 the zone only briefly on each turn and scores far less, while the best swing-up-and-balance
 controllers a linear policy can reach score well above it
-(docs/lab-notes/PENDULUM_NOTES.md). The final search centre of every run is also classified
+(docs/research/pendulum.md). The final search centre of every run is also classified
 by simulating it: ``balancing`` (return >= the threshold), ``spinning`` (>= 2 full turns),
 or ``other``.
 
@@ -56,7 +56,7 @@ def build_parser():
                    help=f"episode length (default {o['steps']})")
     p.add_argument("--protocols", default=",".join(PROTOCOLS),
                    help=f"comma list: {','.join(PROTOCOLS)}")
-    # task variants for the exploration in docs/lab-notes/PENDULUM_NOTES.md (defaults: the
+    # task variants for the exploration in docs/research/pendulum.md (defaults: the
     # fixed task)
     p.add_argument("--torque-ratio", type=cli.positive_float, default=None)
     p.add_argument("--damping", type=float, default=None)

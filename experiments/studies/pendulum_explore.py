@@ -3,7 +3,7 @@
 For each variant of the task (torque ratio, damping, episode length, controller input
 scaling/origin) this draws N weight vectors uniformly from [-20, 20]^3 and reports the best
 return, how many score above a quarter of the episode (a spinning pendulum never does, see
-docs/lab-notes/PENDULUM_NOTES.md), quantiles, and how wide the best optima are: the median
+docs/research/pendulum.md), quantiles, and how wide the best optima are: the median
 return of 32 perturbations of each of the top 5 vectors at scales 1e-9 (round-off), 1e-3
 and 1e-1.
 Also the bang-bang energy-pumping reversal count of the variant's torque ratio and damping.

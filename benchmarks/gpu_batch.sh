@@ -1,24 +1,24 @@
 #!/bin/bash
-# The GPU measurements of issue 5, batched so that one lent machine runs them in few calls.
+# The GPU measurements, batched so that one GPU machine runs them in few calls.
 #
-#   bash benchmarks/gpu_session.sh strategies   # evosax side by side, paper protocol, large batch,
+#   bash benchmarks/gpu_batch.sh strategies   # evosax side by side, paper protocol, large batch,
 #                                               # profile, microbench, the working tree against
 #                                               # every .gpu/jpgpe-<tag>.tar (git archive <sha> jpgpe)
-#   bash benchmarks/gpu_session.sh pendulum     # MJX and analytic rollouts, byte model, unroll sweep
-#   bash benchmarks/gpu_session.sh twin_unroll  # the twin's unroll at the batches of Figs. 7-8
+#   bash benchmarks/gpu_batch.sh pendulum     # MJX and analytic rollouts, byte model, unroll sweep
+#   bash benchmarks/gpu_batch.sh twin_unroll  # the twin's unroll at the batches of Figs. 7-8
 #                                               # (the TWIN_GPU_UNROLL table of jpgpe/tuning.py)
-#   STOP_AFTER=300 bash benchmarks/gpu_session.sh user_loop  # optimize vs bare loop vs evosax,
+#   STOP_AFTER=300 bash benchmarks/gpu_batch.sh user_loop  # optimize vs bare loop vs evosax,
 #                                               # then the whole reproduction, timed
-#   bash benchmarks/gpu_session.sh rl          # env steps/s through optimize (needs .whl-rl/)
-#   JOBS=4 COMPILE_CACHE=/tmp/xla bash benchmarks/gpu_session.sh reproduce  # the reproduction in
+#   bash benchmarks/gpu_batch.sh rl          # env steps/s through optimize (needs .whl-rl/)
+#   JOBS=4 COMPILE_CACHE=/tmp/xla bash benchmarks/gpu_batch.sh reproduce  # the reproduction in
 #                                               # JOBS processes, timed -> reproduce.json, repro.tgz
-#   MAP_SECONDS=380 bash benchmarks/gpu_session.sh map          # the Fig. 7 map (issue 14) -> map.tgz
-#   FACTORIAL_SECONDS=430 bash benchmarks/gpu_session.sh factorial  # issue 15's factorial -> rf.tgz
-#   FIGS=fig7,fig8 bash benchmarks/gpu_session.sh end_to_end   # full-size reproduction, timed;
+#   MAP_SECONDS=380 bash benchmarks/gpu_batch.sh map          # the Fig. 7 map -> map.tgz
+#   FACTORIAL_SECONDS=430 bash benchmarks/gpu_batch.sh factorial  # the readings factorial -> rf.tgz
+#   FIGS=fig7,fig8 bash benchmarks/gpu_batch.sh end_to_end   # full-size reproduction, timed;
 #                                               # again without FIGS (--resume) for the rest
 #
 # JSON goes to benchmarks/results/*-gpu.json; those and every log are packed into
-# $OUT/results.tgz ($OUT: the lent machine's return folder). Each benchmark has a time limit (T seconds, default 240),
+# $OUT/results.tgz ($OUT: the folder that comes back from the machine). Each benchmark has a time limit (T seconds, default 240),
 # so one that hangs cannot eat the others' time; SKIP="name1 name2" leaves benchmarks out. Wheels for packages the machine lacks
 # (mujoco, mujoco-mjx, evosax, ...) are installed from .whl/ when that folder exists.
 set -u
@@ -80,21 +80,21 @@ case "${1:-}" in
         cp "$out/twin_unroll_$1/bench.json" "benchmarks/results/pendulum_twin_unroll_$1-gpu.json"
     done
     ;;
-  user_loop)  # the loop users call (issue 12), then the whole reproduction (STOP_AFTER s)
+  user_loop)  # the loop users call, then the whole reproduction (STOP_AFTER s)
     bench user_loop bench_user_loop --no-progress-too
     T=${T_RNG:-60} bench rng bench_rng
     T=${T_COMPILE:-90} bench compile bench_compile
     T=${T_E2E:-400} bench end_to_end bench_end_to_end --out benchmarks/results/end_to_end-gpu.json \
       ${STOP_AFTER:+--stop-after $STOP_AFTER} ${COMPILE_CACHE:+--compile-cache $COMPILE_CACHE}
     ;;
-  rl)  # env steps/s through optimize (issue 13); Playground from the wheels in .whl-rl/
+  rl)  # env steps/s through optimize; Playground from the wheels in .whl-rl/
     if [ -d .whl-rl ] && [ ! -e /tmp/site/.jpgpe-rl-wheels ]; then
       python3 -m pip install -q --no-index --no-deps --no-compile --no-cache-dir --upgrade \
         --target /tmp/site .whl-rl/*.whl && touch /tmp/site/.jpgpe-rl-wheels
     fi
     bench rl bench_rl ${RL_ARGS:-}
     ;;
-  map)  # the Fig. 7 map (issue 14) in its registered fallback order, MAP_SECONDS for all of it
+  map)  # the Fig. 7 map in its registered fallback order, MAP_SECONDS for all of it
     bash experiments/studies/fig7_map_gpu.sh "$out/map" "${MAP_SECONDS:-380}" > "$out/map.log" 2>&1
     echo "   map exit $?"; tail -n 20 "$out/map.log"
     tar -czf "$out/map.tgz" -C "$out" map && rm -rf "$out/map"
@@ -108,13 +108,13 @@ case "${1:-}" in
     tail -n 14 "$out/reproduce.log"
     tar -czf "$out/repro.tgz" -C "$out" repro && rm -rf "$out/repro"
     ;;
-  factorial)  # issue 15's readings factorial, FACTORIAL_SECONDS of it
+  factorial)  # the readings factorial, FACTORIAL_SECONDS of it
     python3 -m experiments.studies.readings_factorial --time-budget "${FACTORIAL_SECONDS:-430}" \
       --no-progress --out "$out/rf" > "$out/factorial.log" 2>&1
     echo "   factorial exit $?"; tail -n 20 "$out/factorial.log"
     tar -czf "$out/rf.tgz" -C "$out" rf && rm -rf "$out/rf"
     ;;
-  scaling)  # optimize(shard=...) on 1, 2, 4, ... GPUs of the host (issue 16)
+  scaling)  # optimize(shard=...) on 1, 2, 4, ... GPUs of the host
     T=${T:-540} bench scaling bench_scaling
     ;;
   end_to_end)  # FIGS=a,b: those figures into a fresh JSON; unset: --resume the rest
@@ -126,9 +126,9 @@ case "${1:-}" in
         ${STOP_AFTER:+--stop-after $STOP_AFTER} ${COMPILE_CACHE:+--compile-cache $COMPILE_CACHE}
     fi
     ;;
-  *) echo "usage: bash benchmarks/gpu_session.sh strategies|pendulum|twin_unroll|user_loop|rl|reproduce|map|factorial|scaling|end_to_end" >&2
+  *) echo "usage: bash benchmarks/gpu_batch.sh strategies|pendulum|twin_unroll|user_loop|rl|reproduce|map|factorial|scaling|end_to_end" >&2
      exit 2 ;;
 esac
-# one archive: the lent machine returns only a few files per call
+# one archive: few files to bring back from the machine
 tar -czf "$out/results.tgz" benchmarks/results/*-gpu.json -C "$out" $(cd "$out" && ls *.log gpu.txt 2>/dev/null)
 echo "done"
