@@ -29,7 +29,7 @@ damping, contacts and constraints disabled (equations in :mod:`.simulators`).
 
 Damping: default 0.01 (small). Beware that it changes the task a lot: with b <= 0.05 the
 balancing optima are chaotic and narrower than 0.01 in weight space; b = 0.1 widens them so
-much that PGPE and SyS-MPGPE both find them (docs/lab-notes/PENDULUM_NOTES.md). Since
+much that PGPE and SyS-MPGPE both find them (docs/research/pendulum.md). Since
 balancing trajectories are chaotic, rounding-level changes (simulator, dtype, MJX's
 ``jacobian``) do change individual balancing returns.
 

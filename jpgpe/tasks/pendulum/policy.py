@@ -6,7 +6,7 @@ observation ``[qpos, qvel]`` and returns the normalised control, shape ``(1,)``:
     u = tanh(w0 * 1 + w1 * a + w2 * omega),   torque = u_max * u
 
 Input conventions (they decide whether a 3-weight linear policy can balance at all, see
-docs/lab-notes/PENDULUM_NOTES.md):
+docs/research/pendulum.md):
 
 * ``a`` is the hinge angle wrapped to (-pi, pi], measured from hanging down (0 = down,
   +-pi = upright) for ``angle_origin="down"`` (default) or from upright for ``"up"`` (the

@@ -182,7 +182,7 @@ class Pendulum:
 
 
 def pybrain_pendulum(**overrides) -> Pendulum:
-    """The PyBrain variant of the task (docs/lab-notes/FIG7_PREREGISTRATION.md): PyBrain's
+    """The PyBrain variant of the task (docs/research/fig7_map.md): PyBrain's
     box pole, Coulomb friction 0.05 N m, motor ``PYBRAIN_U_MAX``, inputs a/pi and omega/20,
     1001 steps, no viscous damping; ``overrides`` go to :class:`Pendulum`."""
     settings = dict(pole="pybrain", torque_ratio=PYBRAIN_U_MAX / PYBRAIN_POLE.gravity_torque,
