@@ -1,14 +1,13 @@
-"""The factor floor's default: −1 (the author's mixture code) or none (issue 15, item 3).
+"""The factor floor's default: −1 (the author's mixture code) or none.
 
-Pre-registered in ``docs/lab-notes/DEFAULTS_PREREGISTRATION.md``. Three checks, all needed
-to adopt no floor as the default:
+The registered study of ``docs/research/defaults.md``. Three checks, all needed to adopt no
+floor as the default:
 
 * (a), (b): the readings factorial's pilot (``--pilot``, its ``cells.csv``): SyS-MPGPE in
   the four (α, direction) combinations and MPGPE at Fig. 2 α maximising, default reading,
   no floor against −1;
-* (c): SyS-MPGPE on the PyBrain pendulum at K = 5 and 10, 30 runs per arm, both arms of a K
-  with the keys of :mod:`experiments.studies.pi_step`'s pendulum arms (its paper arm is the
-  −1 arm here); outcome the final centres that balance.
+* (c): SyS-MPGPE on the PyBrain pendulum at K = 5 and 10 (Fig. 7's step sizes), 30 runs
+  per arm, both arms of a K with the same keys; outcome the final centres that balance.
 
 Writes ``arms.csv``, ``summary.json`` (every number and each check's verdict),
 ``default_floor.png`` and ``manifest.json`` to ``--out`` (default ``results/default_floor``).
@@ -24,8 +23,8 @@ from pathlib import Path
 
 import numpy as np
 
+from experiments import paper
 from experiments.lib import cli, plots, records, tables
-from experiments.studies import pi_step
 from experiments.studies.fig7_map_report import fisher_greater
 
 EXPERIMENT = "default_floor"
@@ -34,11 +33,14 @@ DEFAULT_READING = dict(sigma_rule="pos", normaliser="best", baseline="after")
 TIE = 0.001  # (a): quality ties
 MPGPE_QUALITY_MARGIN = 0.01  # (b)
 ALPHA = 0.05  # (c): one-sided Fisher p below this means "no floor is worse"
+#: check (c)'s pendulum: mixture sizes and the budget per run
+PENDULUM_COMPONENTS = (5, 10)
+PENDULUM_EVALUATIONS = 100_000
 
 
 def build_parser():
     p = cli.make_parser(EXPERIMENT, __doc__, module=__spec__.name, runs=30,
-                        evaluations=pi_step.PENDULUM["evaluations"], log_points=100)
+                        evaluations=PENDULUM_EVALUATIONS, log_points=100)
     p.add_argument("--pilot", type=Path, default=Path("results/readings_factorial_pilot_r10"),
                    help="the readings factorial's folder for checks (a) and (b)")
     p.add_argument("--sphere", action="store_true",
@@ -111,15 +113,46 @@ def check_rastrigin(cells: dict) -> tuple[dict, dict]:
     return check_a, dict(b, verdict="holds" if holds else "fails")
 
 
+def balance_threshold() -> float:
+    """The PyBrain pendulum's return at which a final centre balances."""
+    from jpgpe.tasks.pendulum import pybrain_pendulum
+
+    return paper.BALANCE_FRACTION * pybrain_pendulum(simulator="analytic").num_steps
+
+
+def pendulum_centres(args, key) -> dict:
+    """SyS-MPGPE on the PyBrain pendulum at each K: one ``optimize_together`` call per K,
+    every arm of :data:`ARMS` with the same keys.
+
+    Returns ``{(K, arm): final centres' returns (runs,)}``.
+    """
+    import jax
+    import jpgpe
+    from jpgpe.tasks.pendulum import pybrain_pendulum
+
+    task = pybrain_pendulum(simulator="analytic")
+    out = {}
+    for k in PENDULUM_COMPONENTS:
+        group = [jpgpe.SysMPGPE(3, task.init_interval, num_components=k,
+                                **paper.FIG7_RATES, **arm) for arm in ARMS.values()]
+        results = jpgpe.optimize_together(
+            group, task, [jax.random.fold_in(key, k)] * len(group),
+            num_evaluations=args.pendulum_evaluations, num_runs=args.pendulum_runs,
+            num_log_points=args.log_points, progress=cli.progress_enabled(args))
+        for arm, strategy, res in zip(ARMS, group, results):
+            out[k, arm] = np.asarray(task.rollout(strategy.center(res.final_state)))
+    return out
+
+
 def check_pendulum(args, key) -> tuple[list[dict], dict]:
     """Check (c): both arms at each K, and the one-sided Fisher test that −1 balances more."""
-    threshold = pi_step.balance_threshold()
-    centres = pi_step.pendulum_centres(args, key, ARMS)
+    threshold = balance_threshold()
+    centres = pendulum_centres(args, key)
     rows = [dict(K=k, arm=arm, runs=int(c.size), balancing=int((c >= threshold).sum()),
                  mean_return=float(c.mean()), sd_return=float(c.std()))
-            for (k, arm), (_, c) in centres.items()]
+            for (k, arm), c in centres.items()]
     per_k, ok = {}, True
-    for k in pi_step.PENDULUM["components"]:
+    for k in PENDULUM_COMPONENTS:
         m1, no = (next(r for r in rows if r["K"] == k and r["arm"] == a) for a in ARMS)
         p = fisher_greater(m1["balancing"], m1["runs"], no["balancing"], no["runs"])
         per_k[f"K={k}"] = dict(floor_m1=m1["balancing"], no_floor=no["balancing"], p=p)
@@ -154,7 +187,7 @@ def main(argv=None) -> dict:
         return {"sphere": rows}
     import jax
 
-    meta = records.metadata(args, registration="docs/lab-notes/DEFAULTS_PREREGISTRATION.md")
+    meta = records.metadata(args, registration="docs/research/defaults.md")
     check_a, check_b = check_rastrigin(_pilot_cells(args.pilot))
     rows, check_c = check_pendulum(args, jax.random.fold_in(jax.random.key(args.seed), 2))
     verdicts = [check_a["verdict"], check_b["verdict"], check_c["verdict"]]
@@ -167,7 +200,7 @@ def main(argv=None) -> dict:
           f"  -> {adopt}")
     summary = dict(a=check_a, b=check_b, c=check_c, decision=adopt, meta=meta)
     records.write_json(args.out / "summary.json", summary)
-    records.write_manifest(args.out, meta, figure="issue 15 item 3", experiment=EXPERIMENT)
+    records.write_manifest(args.out, meta, figure="study", experiment=EXPERIMENT)
     return summary
 
 
