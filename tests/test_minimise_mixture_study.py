@@ -1,5 +1,8 @@
-"""The registered criteria of ``experiments.studies.minimise_mixture`` (issue 15, item 4)."""
+"""The registered criteria of ``experiments.studies.minimise_mixture`` and its settings
+(docs/research/minimise_mixture.md)."""
 import numpy as np
+
+from jpgpe import transforms
 
 from experiments.studies import minimise_mixture as mm
 
@@ -23,3 +26,11 @@ def test_bootstrap_interval_brackets_the_median():
     lo, hi = mm.bootstrap_median(values, seed=0)
     assert lo < np.median(values) < hi and hi - lo < 30
     assert mm.bootstrap_median(values, seed=0) == (lo, hi)  # seeded
+
+
+def test_settings_build_the_transforms():
+    remedy = mm.build(mm.SETTINGS["remedy"], 6)
+    assert remedy.transforms == (transforms.bound_means(), transforms.prune(mm.PRUNE_BELOW))
+    assert remedy.inner.init_std == "interval" and not remedy.inner.sigma_positive_only
+    assert mm.build(mm.SETTINGS["prune"], 6).transforms == (transforms.prune(mm.PRUNE_BELOW),)
+    assert not hasattr(mm.build(mm.SETTINGS["default"], 6), "transforms")

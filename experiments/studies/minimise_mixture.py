@@ -1,9 +1,9 @@
 """Remedies for SyS-MPGPE minimising 200-D Rastrigin (the registered study of
 ``docs/research/minimise_mixture.md``).
 
-Every *setting* (SyS-MPGPE options and post-step transforms, :data:`SETTINGS`) runs as two *cells*,
-minimise and maximise, at the Fig. 2 step sizes, 200-D, 2·10⁵ evaluations per run, one
-symmetric pair per update. Cell c (its index in :data:`SETTINGS` × ``DIRECTIONS``) uses
+Every *setting* (SyS-MPGPE options and post-step transforms, :data:`SETTINGS`) runs as two
+*cells*, minimise and maximise, at the Fig. 2 step sizes, 200-D, 2·10⁵ evaluations per run,
+one symmetric pair per update. Cell c (its index in :data:`SETTINGS` × ``DIRECTIONS``) uses
 ``fold_in(key(seed), c)``, so a cell's numbers do not depend on which other cells ran.
 Each cell's runs are one vmapped ``jpgpe.optimize`` call.
 
