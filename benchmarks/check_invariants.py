@@ -12,10 +12,9 @@ records:
   negative or non-finite;
 * σ > 0 and finite, μ and the baseline finite, the best reward finite (or −∞ while
   no finite reward has been seen);
-* the σ rule: with normalisation and ``sigma_positive_only`` (the defaults) one update
+* the σ rule: with ``sigma_positive_only`` (the default) and the plain step one update
   shrinks σ by at most the factor 1 − α_σ (the normalised factor is at most 1), so σ stays
-  positive by the rule, not by the floor ``min_std``, which is set to the smallest normal
-  float here;
+  positive by the rule; the floor ``jpgpe.kernels.MIN_STD`` only ever raises σ;
 * for the ES: parents finite, step sizes within ``[min_step, max_step]``.
 
 Reward sources (``params`` do not matter to them; every update draws fresh rewards):
@@ -44,24 +43,20 @@ from jpgpe.optimizers import is_plain_step
 
 #: reward sources, in the order of their vmap lanes
 SOURCES = ("cauchy", "huge", "alternating", "plateau", "nonfinite", "drift")
-TINY = float(np.finfo(np.float32).tiny)
 Array = jax.Array
 
 
 def strategies(num_params: int = 5) -> dict[str, Callable[[], jpgpe.strategy.Strategy]]:
     """Every strategy, with the switches that change how σ and π move."""
     n, box = num_params, (-2.0, 2.0)
-    floors = dict(min_std=TINY)
     return {
-        "PGPE": lambda: jpgpe.PGPE(n, box, num_pairs=4, **floors),
-        "PGPE-baseline": lambda: jpgpe.PGPE(n, box, sampling="baseline", num_samples=3, **floors),
-        "MPGPE": lambda: jpgpe.MPGPE(n, box, **floors),
-        "SysMPGPE": lambda: jpgpe.SysMPGPE(n, box, **floors),
-        "SysMPGPE-4pairs": lambda: jpgpe.SysMPGPE(n, box, num_components=5, num_pairs=4, **floors),
+        "PGPE": lambda: jpgpe.PGPE(n, box, num_pairs=4),
+        "PGPE-baseline": lambda: jpgpe.PGPE(n, box, sampling="baseline", num_samples=3),
+        "MPGPE": lambda: jpgpe.MPGPE(n, box),
+        "SysMPGPE": lambda: jpgpe.SysMPGPE(n, box),
+        "SysMPGPE-4pairs": lambda: jpgpe.SysMPGPE(n, box, num_components=5, num_pairs=4),
         "SysMPGPE-sigma-all": lambda: jpgpe.SysMPGPE(n, box, num_components=5, num_pairs=2,
                                                     sigma_positive_only=False),
-        "MPGPE-unnormalised": lambda: jpgpe.MPGPE(n, box, num_components=4, normalize=False,
-                                                  lr_mu=1e-3, lr_sigma=1e-3, lr_pi=1e-3),
         "PGPE-adam": lambda: jpgpe.PGPE(n, box, num_pairs=2, optimizer=optax.adam(1.0),
                                         lr_mu=0.01, lr_sigma=0.01),
         "ES": lambda: jpgpe.ES(n, box, num_parents=3, num_offspring=12),
@@ -172,7 +167,7 @@ def violations(strategy, rec: dict) -> list[str]:
         out.append(f"negative weight {rec['min_weight']}")
     if not rec["min_std"] > 0:
         out.append(f"sigma not positive: {rec['min_std']}")
-    if strategy.normalize and strategy.sigma_positive_only and is_plain_step(strategy.optimizer):
+    if strategy.sigma_positive_only and is_plain_step(strategy.step_transformation):
         bound = 1.0 - float(strategy.default_hyperparams().lr_sigma)
         if not rec["min_std_ratio"] >= bound * (1 - 1e-5):
             out.append(f"one update shrank sigma by {rec['min_std_ratio']} < 1 - lr_sigma = {bound}")

@@ -13,8 +13,8 @@ interleaved repeats:
                                               # write by masked select (jpgpe's) or scatter
     python -m benchmarks.microbench accumulate  # many pairs, K > 1: per-component sums of (P, n)
                                               # contributions (one-hot, sibling sums, scatter-add, einsum)
-    python -m benchmarks.microbench prune     # SyS-MPGPE step built with prune_below=0.0 (pruning
-                                              # compiled in) vs the default None (no pruning step)
+    python -m benchmarks.microbench prune     # SyS-MPGPE step with the transform prune(0.0) chained
+                                              # (the pruning step compiled in) vs none
     python -m benchmarks.microbench sampler   # a mixture draw: two random words (jpgpe's) or one
                                               # word for both component and noise
     python -m benchmarks.microbench all
@@ -28,6 +28,7 @@ It prints µs per update (median and IQR) and writes JSON like every benchmark h
 from __future__ import annotations
 
 import contextlib
+import functools
 
 from experiments import paper
 from tools import reporting
@@ -132,30 +133,42 @@ def take_components_as(form: str):
 
 
 def scatter_write(strategy):
-    """A copy of ``strategy`` whose fused update writes the moving entries by a scatter
-    (``.at[c, i].set``) instead of :func:`jpgpe.kernels.fused_update`'s masked select; the
-    step and the floors are :mod:`jpgpe.kernels`'. Only for strategies without pruning."""
-    import copy
+    """``strategy`` (a one-pair SyS-MPGPE) as a :class:`ScatterWrite`: the same fields, its
+    fused update writing by a scatter."""
+    import dataclasses
+
+    return _scatter_class()(**{f.name: getattr(strategy, f.name)
+                               for f in dataclasses.fields(strategy)})
+
+
+@functools.cache
+def _scatter_class():
+    """SyS-MPGPE whose fused update writes the moving entries by a scatter (``.at[c, i].set``)
+    instead of :func:`jpgpe.kernels.fused_update`'s masked select; the step, the floors and
+    the renormalisation are :mod:`jpgpe.kernels`'. Its own class, so it compiles apart."""
+    import dataclasses
 
     import jax.numpy as jnp
 
+    import jpgpe
     from jpgpe import kernels
     from jpgpe.distributions import Mixture
 
-    def fused_update(mixture, ask, per_pair, lr, floors, ok, limits):
-        entries = kernels.as_groups(ask.chosen)
-        stepped = kernels.floor(kernels.step(entries, per_pair, lr), *floors,
-                                mean_bounds=limits["mean_bounds"])
-        new = kernels.tree_select(ok, stepped, entries)
-        at = (ask.components[0], jnp.arange(mixture.means.shape[-1]))
-        put = lambda leaf, k: leaf.at[at].set(new[k][0], unique_indices=True)  # noqa: E731
-        weights = put(mixture.weights, "weights")
-        return Mixture(weights=weights / weights.sum(-2, keepdims=True),
-                       means=put(mixture.means, "means"), stds=put(mixture.stds, "stds"))
+    @dataclasses.dataclass(frozen=True, repr=False)
+    class ScatterWrite(jpgpe.SysMPGPE):
+        def _fused_update(self, mixture, ask, per_pair, lr, ok):
+            entries = kernels.as_groups(ask.chosen)
+            new = kernels.tree_select(ok, kernels.floor(kernels.step(entries, per_pair, lr)),
+                                      entries)
+            at = (ask.components[0], jnp.arange(mixture.means.shape[-1]))
+            put = lambda leaf, k: leaf.at[at].set(new[k][0], unique_indices=True)  # noqa: E731
+            weights = put(mixture.weights, "weights")
+            weights = jnp.where(ok, jnp.maximum(weights, kernels.MIN_WEIGHT), weights)
+            sums = jnp.where(ok, weights.sum(-2, keepdims=True), 1.0)
+            return Mixture(weights=weights / sums, means=put(mixture.means, "means"),
+                           stds=put(mixture.stds, "stds"))
 
-    variant = copy.copy(strategy)
-    variant._fused_update = fused_update
-    return variant
+    return ScatterWrite
 
 
 def write_variants(updates):
@@ -180,16 +193,18 @@ def write_variants(updates):
 
 
 def prune_variants(updates):
-    """Whole SyS-MPGPE paper-protocol steps at threshold 0: built with ``prune_below=0.0``
-    (the pruning step compiled in, threshold traced) and with the default None (no step)."""
+    """Whole SyS-MPGPE paper-protocol steps: with the transform ``prune(0.0)`` chained (the
+    pruning step compiled in, pruning nothing) and without it (the default)."""
+    from jpgpe import transforms
     from jpgpe.tasks.rastrigin import rastrigin
 
-    def loop_of(prune_below):
-        runs = common.bare_runs(write_strategy(prune_below=prune_below), rastrigin, updates)
+    def loop_of(strategy):
+        runs = common.bare_runs(strategy, rastrigin, updates)
         return lambda keys, states: runs(states, keys)
 
-    return {"prune_below=0.0 (compiled in)": loop_of(0.0),
-            "prune_below=None (the default)": loop_of(None)}
+    s = write_strategy()
+    return {"chain(prune(0.0)) (compiled in)": loop_of(transforms.chain(s, transforms.prune(0.0))),
+            "no transform (the default)": loop_of(s)}
 
 
 def _word_cells(weights):

@@ -112,10 +112,8 @@ def make_pieces(s, fitness_fn, updates, runs, key):
         """The same averaged into (K, n) arrays, applied by the dense optax path."""
         mask = dist.component_mask(ask.components, s.num_components)
         grads = s._average_into_components(mask, gradient(state, ask, r))
-        hp = hp_of(state)
-        lr = {"means": hp.lr_mu, "stds": hp.lr_sigma, "weights": hp.lr_pi}
-        mixture, _ = kernels.dense_update(s.optimizer, state.opt_state, state.mixture, grads, lr,
-                                          s.min_std, s.min_weight, jnp.bool_(True))
+        mixture, _ = kernels.dense_update(s.step_transformation, state.opt_state, state.mixture,
+                                          grads, s._step_sizes(hp_of(state)), jnp.bool_(True))
         return state._replace(mixture=mixture)
 
     pieces = {
@@ -133,8 +131,7 @@ def make_pieces(s, fitness_fn, updates, runs, key):
                                       (states, (ask_states, rewards))),
         "tell: floors": (scan_state_piece(lambda st, r: st._replace(mixture=dist.Mixture(
             **kernels.floor({**kernels.as_groups(st.mixture),
-                             "means": st.mixture.means + 1e-6 * r.mean()},
-                            s.min_std, s.min_weight)))),
+                             "means": st.mixture.means + 1e-6 * r.mean()})))),
             (states, (rewards,))),
         "tell: full": (scan_state_piece(lambda st, a, r: s.tell(st, a, r)),
                        (states, (ask_states, rewards))),

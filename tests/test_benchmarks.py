@@ -71,15 +71,16 @@ def test_write_and_gather_variants_give_the_library_update():
 
 
 def test_prune_variants_differ_in_program_not_in_maths():
-    """microbench prune: the strategy built with prune_below=0.0 has the pruning step (one
-    more reduction), the default has none, and at threshold 0 both give the same update."""
+    """microbench prune: the strategy with the transform prune(0.0) chained has the pruning
+    step (more reductions), the default has none, and at threshold 0 both give the same
+    update (to float rounding: the transform renormalises π once more)."""
     variants = microbench.prune_variants(5)
     states, keys = common.init_states(microbench.write_strategy(), jax.random.key(3), 2)
     lowered = [jax.jit(f).lower(keys, states) for f in variants.values()]
     assert lowered[0].as_text().count("reduce") > lowered[1].as_text().count("reduce")
     with_prune, without = (lw.compile()(keys, states) for lw in lowered)
     for a, b in zip(jax.tree.leaves(with_prune), jax.tree.leaves(without)):
-        np.testing.assert_array_equal(a, b)
+        np.testing.assert_allclose(a, b, rtol=1e-5, atol=1e-7)
 
 
 def test_scan_and_chunk_loops_do_the_same_updates():
