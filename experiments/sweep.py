@@ -10,9 +10,8 @@ The grid is the product of every option that takes a comma-separated list::
     python -m experiments.sweep --quick             # a tiny sweep, seconds
 
 Grouping. Settings that share array shapes (same algorithm and dimension) form one *group*
-and run as ONE ``jpgpe.optimize`` call: the numeric meta-parameters (α_μ, α_σ, α_π, the
-baseline decay) x seeds x runs are laid out along the vmapped run axis as per-run
-hyperparameters, so a group compiles once however many settings it holds. The run axis is
+and run as ONE ``jpgpe.optimize`` call: the step sizes (α_μ, α_σ, α_π) x seeds x runs are
+laid out along the vmapped run axis as per-run hyperparameters, so a group compiles once however many settings it holds. The run axis is
 ordered (setting, seed, run), run index ``(i * num_seeds + j) * runs + r``. Every run has its
 own PRNG key: the group key is derived from ``--seed``, the group's name and the list of
 ``--seeds``, and ``optimize`` splits it into one independent key per run, so the runs of
@@ -65,19 +64,18 @@ EXPERIMENT = "sweep"
 ALGORITHMS = ("SysMPGPE", "PGPE", "MPGPE")
 TASKS = ("rastrigin-max", "rastrigin-min")
 # meta-parameters each algorithm uses (PGPE has no mixture weights, hence no α_π)
-SWEPT = {"SysMPGPE": ("lr_mu", "lr_sigma", "lr_pi", "baseline_decay"),
-         "MPGPE": ("lr_mu", "lr_sigma", "lr_pi", "baseline_decay"),
-         "PGPE": ("lr_mu", "lr_sigma", "baseline_decay")}
-HP_NAMES = ("lr_mu", "lr_sigma", "lr_pi", "baseline_decay")
+SWEPT = {"SysMPGPE": ("lr_mu", "lr_sigma", "lr_pi"),
+         "MPGPE": ("lr_mu", "lr_sigma", "lr_pi"),
+         "PGPE": ("lr_mu", "lr_sigma")}
+HP_NAMES = ("lr_mu", "lr_sigma", "lr_pi")
 DEFAULTS = dict(algorithms="SysMPGPE,PGPE", lr_mu=f"{paper.STANDARD_RATES['lr_mu']:g}",
-                lr_sigma=None, lr_pi=None, baseline_decay="0.9", dims="20", seeds="0",
+                lr_sigma=None, lr_pi=None, dims="20", seeds="0",
                 task="rastrigin-max", components=paper.NUM_COMPONENTS, pairs=1,
                 checkpoint_every=10)
 QUICK = dict(runs=2, evaluations=2000, log_points=20, dims="10", seeds="0,1",
              lr_mu="0.05,0.2")
 # keys a --config file may hold (dashes or underscores), and the parser's dest they set
-CONFIG_KEYS = ("algorithms", "lr_mu", "lr_sigma", "lr_pi", "baseline_decay", "dims", "seeds",
-               "runs", "evaluations", "log_points", "task", "seed", "components", "pairs",
+CONFIG_KEYS = ("algorithms", "lr_mu", "lr_sigma", "lr_pi", "dims", "seeds", "runs", "evaluations", "log_points", "task", "seed", "components", "pairs",
                "checkpoint_every")
 CURVE_KEYS = ("best_so_far", "center_reward", "mean_reward")
 
@@ -110,20 +108,16 @@ def _unique(values, what):
     return seen
 
 
-def _numbers(value, what, *, low=0.0, low_open=True, high=None, high_open=False):
+def _numbers(value, what):
+    """Positive finite numbers (step sizes) from a list."""
     out = []
     for t in _items(value, what):
         try:
             x = float(t)
         except ValueError:
             raise SweepError(f"{what}: {t!r} is not a number") from None
-        bad = (not math.isfinite(x) or (x <= low if low_open else x < low)
-               or (high is not None and (x >= high if high_open else x > high)))
-        if bad:
-            lo = "(" if low_open else "["
-            hi = (")" if high_open else "]") if high is not None else ")"
-            raise SweepError(f"{what}: {t!r} is out of range, allowed {lo}{low:g}, "
-                             f"{'inf' if high is None else f'{high:g}'}{hi}")
+        if not math.isfinite(x) or x <= 0:
+            raise SweepError(f"{what}: {t!r} is out of range, allowed (0, inf)")
         out.append(x)
     return _unique(out, what)
 
@@ -175,9 +169,6 @@ def build_parser() -> argparse.ArgumentParser:
     lists.add_argument("--lr-pi", default=None, metavar="LIST",
                        help="alpha_pi values of the mixtures (default: tied, "
                             "alpha_pi = alpha_mu / 2)")
-    lists.add_argument("--baseline-decay", default=None, metavar="LIST",
-                       help=f"baseline moving-average decays in [0, 1) "
-                            f"(default {DEFAULTS['baseline_decay']})")
     lists.add_argument("--dims", default=None, metavar="LIST",
                        help=f"Rastrigin dimensions (default {DEFAULTS['dims']}; "
                             f"{QUICK['dims']} with --quick)")
@@ -247,8 +238,6 @@ def resolve(argv=None):
         "lr_mu": _numbers(args.lr_mu, "--lr-mu"),
         "lr_sigma": None if args.lr_sigma is None else _numbers(args.lr_sigma, "--lr-sigma"),
         "lr_pi": None if args.lr_pi is None else _numbers(args.lr_pi, "--lr-pi"),
-        "baseline_decay": _numbers(args.baseline_decay, "--baseline-decay", low=0.0,
-                                   low_open=False, high=1.0, high_open=True),
         "dims": _ints(args.dims, "--dims", minimum=1),
         "seeds": _ints(args.seeds, "--seeds", minimum=0),
         "runs": _one_int(args.runs, "--runs", minimum=1),
@@ -281,9 +270,8 @@ def settings_of(spec: dict, algorithm: str) -> list[dict]:
         pis = [lr_mu / 2] if spec["lr_pi"] is None else spec["lr_pi"]
         if "lr_pi" not in SWEPT[algorithm]:
             pis = [None]
-        for lr_sigma, lr_pi, decay in itertools.product(sigmas, pis, spec["baseline_decay"]):
-            rows.append({"lr_mu": lr_mu, "lr_sigma": lr_sigma, "lr_pi": lr_pi,
-                         "baseline_decay": decay})
+        for lr_sigma, lr_pi in itertools.product(sigmas, pis):
+            rows.append({"lr_mu": lr_mu, "lr_sigma": lr_sigma, "lr_pi": lr_pi})
     return rows
 
 
@@ -295,7 +283,6 @@ def setting_name(algorithm: str, dims: int, s: dict) -> str:
     parts = [group_name(algorithm, dims), f"mu{s['lr_mu']:g}", f"sg{s['lr_sigma']:g}"]
     if s["lr_pi"] is not None:
         parts.append(f"pi{s['lr_pi']:g}")
-    parts.append(f"b{s['baseline_decay']:g}")
     return "_".join(parts)
 
 
@@ -460,7 +447,7 @@ def summarize_group(out: Path, group: dict, spec: dict, meta: dict) -> tuple[lis
         reach = summary["reach_best_so_far"]
         rows.append({"algorithm": group["algorithm"], "dims": n,
                      "lr_mu": s["lr_mu"], "lr_sigma": s["lr_sigma"], "lr_pi": s["lr_pi"],
-                     "baseline_decay": s["baseline_decay"], "runs": int(idx.size),
+                     "runs": int(idx.size),
                      "best_quality_mean": float(final_best.mean()),
                      "best_quality_std": float(final_best.std()),
                      "best_quality_min": float(final_best.min()),
@@ -479,10 +466,10 @@ def _short(s: dict) -> str:
     text = f"mu={s['lr_mu']:g} sg={s['lr_sigma']:g}"
     if s["lr_pi"] is not None:
         text += f" pi={s['lr_pi']:g}"
-    return text + ("" if s["baseline_decay"] == 0.9 else f" b={s['baseline_decay']:g}")
+    return text
 
 
-CSV_COLUMNS = ("algorithm", "dims", "lr_mu", "lr_sigma", "lr_pi", "baseline_decay", "runs",
+CSV_COLUMNS = ("algorithm", "dims", "lr_mu", "lr_sigma", "lr_pi", "runs",
                "best_quality_mean", "best_quality_std", "best_quality_min",
                "center_quality_mean", "final_best_value_mean", "reached",
                "reach_evaluations_mean", "seed_spread", "setting")
@@ -511,7 +498,7 @@ def write_summary(out: Path, rows: list, curves: dict, spec: dict, meta: dict,
                        title=f"sweep {spec['task']}{more}")
 
 
-TABLE = ("algorithm", "dims", "lr_mu", "lr_sigma", "lr_pi", "baseline_decay", "runs",
+TABLE = ("algorithm", "dims", "lr_mu", "lr_sigma", "lr_pi", "runs",
          "best_quality_mean", "best_quality_std", "center_quality_mean",
          "final_best_value_mean", "reached", "reach_evaluations_mean")
 

@@ -218,7 +218,7 @@ def test_finished_group_with_other_settings_is_an_error(tmp_path, capsys):
     (["--lr-mu", "0.1,-2"], "--lr-mu: '-2' is out of range"),
     (["--lr-mu", "abc"], "--lr-mu: 'abc' is not a number"),
     (["--lr-sigma", "0.1,0.1"], "given twice"),
-    (["--baseline-decay", "1"], "--baseline-decay: '1' is out of range"),
+    (["--lr-pi", "inf"], "--lr-pi: 'inf' is out of range"),
     (["--dims", "0"], "--dims: '0' must be an integer >= 1"),
     (["--seeds", "1.5"], "--seeds: '1.5' must be an integer"),
     (["--task", "sphere"], "--task: unknown 'sphere'"),

@@ -15,7 +15,7 @@ Writes ``curves.npz`` (per cell: evaluations and the runs' centre / best / mean 
 float32), ``summary.json`` (one row per cell, the SyS-MPGPE vs PGPE comparisons, the
 settings), ``rl_playground.png`` (centre return against evaluations, one panel per
 environment and policy) and ``manifest.json``. Needs the ``rl`` extra. The pre-registered
-design and its CPU-size budget: docs/lab-notes/RL_PREREGISTRATION.md.
+design and its CPU-size budget: docs/research/rl_playground.md.
 
 ``--lr-grid a,b,...`` runs the step-size pilot instead: one cell (the first of ``--envs``
 and ``--policies``) per algorithm, the runs split over the step sizes (one ``optimize``
@@ -48,7 +48,7 @@ ALGORITHMS = ("SysMPGPE", "PGPE")
 EVOSAX = "evosax-PGPE"
 LABELS = {"SysMPGPE": "SyS-MPGPE", "PGPE": "PGPE", EVOSAX: "evosax PGPE"}
 MLP_HIDDEN = (16,)
-#: the pre-registered CPU-size defaults (docs/lab-notes/RL_PREREGISTRATION.md)
+#: the pre-registered CPU-size defaults (docs/research/rl_playground.md)
 DEFAULTS = dict(evaluations=3200, episode_length=500, pairs=4, components=10,
                 lr={"SysMPGPE": 0.4, "PGPE": 0.4},
                 lr_pi_ratio=0.5, interval=1.0, log_points=50, final_episodes=20,
