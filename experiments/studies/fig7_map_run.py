@@ -1,8 +1,7 @@
 """The Fig. 7 map's compiled loop: every algorithm's runs on every variant, in lock-step.
 
 Per update, each algorithm group (PGPE, SyS-MPGPE with K = 2, 3, 5, 10) asks its pairs per
-run (one in the map; :func:`run_groups` takes any number shared by the groups, for
-:mod:`experiments.studies.many_pairs`); all pairs of all groups are simulated in one batched
+run (one in the map; :func:`run_groups` takes any number shared by the groups); all pairs of all groups are simulated in one batched
 episode scan with per-rollout variant constants
 (:func:`jpgpe.tasks.pendulum.traced_constants.returns`); each group tells its rewards
 (Eq. 14-16). ``log_points`` chunks of updates run as one jitted call each, followed by a
