@@ -1,7 +1,8 @@
 """The long-run invariants of ``benchmarks.check_invariants``, at a CI size: every strategy,
 every reward source (Cauchy, ±1e30, alternating signs, a plateau, non-finite rewards, a
 drifting level), every update judged: π on the simplex, σ > 0 and finite, the σ rule's
-bound on one update's shrinkage, the ES's step bounds. The full check (10⁶ updates) is
+bound on one update's shrinkage, the ES's step bounds; also with post-step transforms
+(:mod:`jpgpe.transforms`). The full check (10⁶ updates) is
 ``python -m benchmarks.check_invariants``."""
 from __future__ import annotations
 
@@ -10,6 +11,7 @@ import numpy as np
 import pytest
 
 from benchmarks import check_invariants as ci
+from jpgpe import transforms
 
 UPDATES = 3000
 
@@ -30,6 +32,18 @@ def test_invariants_hold_at_every_update(name):
     else:
         hp = strategy.default_hyperparams()
         assert any(r["min_step"] == pytest.approx(hp.min_step) for r in got["rows"])
+
+
+@pytest.mark.parametrize("name", ["SysMPGPE", "SysMPGPE-4pairs", "MPGPE"])
+def test_invariants_hold_with_post_step_transforms(name):
+    """Clipped means and pruned weights (exact zeros) keep π on the simplex and σ's rule."""
+    strategy = transforms.chain(ci.strategies()[name](), transforms.bound_means(),
+                                transforms.prune(0.05))
+    got = ci.check(name, strategy, UPDATES, jax.random.key(1))
+    for row in got["rows"]:
+        assert row["updates"] == UPDATES
+        assert not row["violations"], row
+    assert min(r["min_weight"] for r in got["rows"]) == 0.0  # something was pruned
 
 
 def test_the_judge_reports_each_broken_invariant():

@@ -1,7 +1,7 @@
 """One PGPE-family update against hand-computed numbers and an independent NumPy reference.
 
-Every case runs in float64 with a negative σ/π factor, for each value of the two switches
-that act on it: ``sigma_positive_only`` (σ moved only by samples with a positive factor) and
+Every case runs in float64 with a negative σ/π factor and the paper's reward normalisation
+(Sec. II-G, Eq. 16/17), for each value of the two switches that act on the factor: ``sigma_positive_only`` (σ moved only by samples with a positive factor) and
 ``min_factor`` (the floor of the factor: by default none, i.e. −∞, with symmetric sampling
 and −1 with baseline sampling; the paper's −1; or a value in between). The
 paths covered are the fused kernel (symmetric, K = 1 or one pair), the dense kernel
@@ -23,7 +23,9 @@ import pytest
 import jpgpe
 from jpgpe import normalization as norm
 from jpgpe.distributions import Mixture
-from jpgpe.mixture_pgpe import BaselineAsk, SymmetricAsk
+from jpgpe.kernels import MIN_STD, MIN_WEIGHT
+from jpgpe.strategies.baseline import BaselineAsk
+from jpgpe.strategies.symmetric import SymmetricAsk
 
 FLOORS = {"default": None, "paper": -1.0, "none": -math.inf, "half": -0.5}  # default: −∞
 # with symmetric sampling, −1 with baseline sampling
@@ -36,9 +38,8 @@ def x64():
 # ------------------------------------------------------------------ the reference
 
 def reference_update(w, mu, sd, draws, comps, r, *, symmetric, exact, baseline, best_prev,
-                     first, lr, normalize=True, positive_only=True, min_factor=-1.0,
-                     max_reward=None, decay=0.9, min_std=1e-8, min_weight=1e-6,
-                     baseline_update="after", max_decay=1.0):
+                     first, lr, positive_only=True, min_factor=-1.0, max_reward=None,
+                     decay=0.9):
     """One update by the rules of docs/ALGORITHMS.md, in plain NumPy loops.
 
     ``draws`` are the perturbations ε (symmetric, ``(P, n)``) or the samples θ (baseline,
@@ -48,11 +49,7 @@ def reference_update(w, mu, sd, draws, comps, r, *, symmetric, exact, baseline, 
     r = np.asarray(r, np.float64)
     K, n = mu.shape
     b = r.mean() if first else baseline
-    if baseline_update == "before":  # the batch enters b before the factors use it
-        b = decay * b + (1 - decay) * r.mean()
-    kept = best_prev if max_decay == 1 or not np.isfinite(best_prev) else (
-        b + max_decay * (best_prev - b))  # the running maximum decays towards b
-    best = max(kept, r.max())
+    best = max(best_prev, r.max())
     m = best if max_reward is None else max_reward
 
     def ratio(num, den):
@@ -63,12 +60,8 @@ def reference_update(w, mu, sd, draws, comps, r, *, symmetric, exact, baseline, 
         P = len(r) // 2
         for p in range(P):
             rp, rm = r[p], r[P + p]
-            if normalize:
-                f_mu = ratio(rp - rm, 2 * m - rp - rm)
-                f = ratio((rp + rm) / 2 - b, m - b)
-            else:
-                f_mu, f = (rp - rm) / 2, (rp + rm) / 2 - b
-            f = max(f, min_factor)
+            f_mu = ratio(rp - rm, 2 * m - rp - rm)  # Eq. 16
+            f = max(ratio((rp + rm) / 2 - b, m - b), min_factor)
             f_sd = max(f, 0.0) if positive_only else f
             for i in range(n):
                 k, e = comps[p, i], draws[p, i]
@@ -78,8 +71,7 @@ def reference_update(w, mu, sd, draws, comps, r, *, symmetric, exact, baseline, 
     else:
         S = len(r)
         for s in range(S):
-            f = ratio(r[s] - b, m - b) if normalize else r[s] - b
-            f = max(f, min_factor)
+            f = max(ratio(r[s] - b, m - b), min_factor)  # Eq. 17
             f_sd = max(f, 0.0) if positive_only else f
             for i in range(n):
                 theta = draws[s, i]
@@ -99,11 +91,10 @@ def reference_update(w, mu, sd, draws, comps, r, *, symmetric, exact, baseline, 
         stepped = old + a * g
         new.append(np.where(np.isfinite(stepped), stepped, old))
     mu2, sd2, w2 = new
-    sd2 = np.maximum(sd2, min_std)
-    w2 = np.maximum(w2, min_weight)
+    sd2 = np.maximum(sd2, MIN_STD)
+    w2 = np.maximum(w2, MIN_WEIGHT)
     w2 = w2 / w2.sum(0)
-    b_next = b if baseline_update == "before" else decay * b + (1 - decay) * r.mean()
-    return w2, mu2, sd2, b_next, best
+    return w2, mu2, sd2, decay * b + (1 - decay) * r.mean(), best
 
 
 # ------------------------------------------------------------------ helpers
@@ -118,9 +109,9 @@ def state_with(s, mixture, *, baseline, best, num_updates, min_factor=None):
     return state._replace(mixture=mixture, baseline=jnp.asarray(baseline, jnp.float64),
                           best_reward=jnp.asarray(best, jnp.float64),
                           num_updates=jnp.asarray(num_updates, jnp.int32),
-                          opt_state=s.optimizer.init({"weights": mixture.weights,
-                                                      "means": mixture.means,
-                                                      "stds": mixture.stds}),
+                          opt_state=s.step_transformation.init({"weights": mixture.weights,
+                                                                "means": mixture.means,
+                                                                "stds": mixture.stds}),
                           hyperparams=hp)
 
 
@@ -155,7 +146,7 @@ PGPE_SIGMA = {
 @pytest.mark.parametrize("dense", [False, True])
 def test_pgpe_symmetric_update_by_hand(positive_only, dense):
     with x64():
-        s = jpgpe.PGPE(2, (-1.0, 1.0), sigma_positive_only=positive_only, dtype=jnp.float64,
+        s = jpgpe.PGPE(2, (-1.0, 1.0), sigma_positive_only=positive_only,
                        optimizer=optax.sgd(1.0) if dense else None)
         assert s.fused is not dense
         mix = ([[1.0, 1.0]], [[0.5, -1.0]], [[1.0, 2.0]])
@@ -189,7 +180,7 @@ def test_sys_mpgpe_update_by_hand(positive_only, num_pairs):
     pairs) must give the same step."""
     with x64():
         s = jpgpe.SysMPGPE(1, (-1.0, 1.0), num_components=2, num_pairs=num_pairs,
-                           sigma_positive_only=positive_only, dtype=jnp.float64)
+                           sigma_positive_only=positive_only)
         assert s.fused is (num_pairs == 1)
         mix = ([[0.5], [0.5]], [[-1.0], [1.0]], [[1.0], [1.0]])
         ask = symmetric_ask(mix, [[0.5]] * num_pairs, [[1]] * num_pairs)
@@ -220,10 +211,9 @@ MPGPE_SIGMA = {(True, n): 2.0 for n in FLOORS} | {
 @pytest.mark.parametrize("positive_only", [True, False])
 def test_mpgpe_update_by_hand(positive_only):
     with x64():
-        s = jpgpe.MPGPE(1, (-1.0, 1.0), num_components=2, sigma_positive_only=positive_only,
-                        dtype=jnp.float64)
+        s = jpgpe.MPGPE(1, (-1.0, 1.0), num_components=2, sigma_positive_only=positive_only)
         mix = ([[0.5], [0.5]], [[-1.0], [1.0]], [[2.0], [2.0]])
-        ask = BaselineAsk(jnp.zeros((1, 1)), jnp.zeros((1, 1), jnp.int32))
+        ask = BaselineAsk(jnp.zeros((1, 1)))
         tell = jax.jit(s.tell)
         for name in FLOORS:
             state = state_with(s, mix, baseline=2.0, best=4.0, num_updates=5,
@@ -239,8 +229,7 @@ def test_mpgpe_update_by_hand(positive_only):
 def test_first_update_moves_only_the_means():
     """No baseline yet: b is the batch mean, so f = 0 and only the μ step is taken."""
     with x64():
-        s = jpgpe.SysMPGPE(1, (-1.0, 1.0), num_components=2, sigma_positive_only=False,
-                           dtype=jnp.float64)
+        s = jpgpe.SysMPGPE(1, (-1.0, 1.0), num_components=2, sigma_positive_only=False)
         mix = ([[0.5], [0.5]], [[-1.0], [1.0]], [[1.0], [1.0]])
         state = state_with(s, mix, baseline=123.0, best=-np.inf, num_updates=0)
         new = jax.jit(s.tell)(state, symmetric_ask(mix, [[0.5]], [[1]]), jnp.array([3.0, 1.0]))
@@ -254,43 +243,46 @@ def test_first_update_moves_only_the_means():
 
 # ------------------------------------------------------------------ random cases vs the reference
 
-CASES = {  # name -> (constructor kwargs, symmetric, exact)
-    "PGPE fused": (dict(num_components=1, num_pairs=3), True, False),
-    "PGPE dense": (dict(num_components=1, num_pairs=3, optimizer=optax.sgd(1.0)), True, False),
-    "SysMPGPE fused": (dict(num_components=3, num_pairs=1), True, False),
-    "SysMPGPE dense": (dict(num_components=3, num_pairs=4), True, False),
-    "PGPE baseline": (dict(num_components=1, sampling="baseline", num_samples=3), False, False),
-    "MPGPE": (dict(num_components=3, sampling="baseline", num_samples=3), False, True),
-    "simplified baseline": (dict(num_components=3, sampling="baseline", num_samples=3,
-                                 responsibilities="simplified"), False, False),
+RATES = dict(lr_mu=0.3, lr_sigma=0.25, lr_pi=0.2)
+CASES = {  # name -> (strategy class, constructor kwargs, symmetric, exact responsibilities)
+    "PGPE fused": (jpgpe.PGPE, dict(num_pairs=3), True, False),
+    "PGPE dense": (jpgpe.PGPE, dict(num_pairs=3, optimizer=optax.sgd(1.0)), True, False),
+    "SysMPGPE fused": (jpgpe.SysMPGPE, dict(num_components=3, num_pairs=1), True, False),
+    "SysMPGPE dense": (jpgpe.SysMPGPE, dict(num_components=3, num_pairs=4), True, False),
+    "PGPE baseline": (jpgpe.PGPE, dict(sampling="baseline", num_samples=3), False, True),
+    "MPGPE": (jpgpe.MPGPE, dict(num_components=3, num_samples=3), False, True),
 }
-SWITCHES = [(True, True, None), (False, True, None), (True, False, None), (False, False, None),
-            (False, True, 0.5)]  # (sigma_positive_only, normalize, max_reward)
+SWITCHES = [(True, None), (False, None), (True, 0.5), (False, 0.5)]  # (sigma_positive_only,
+# max_reward)
 
 
-@pytest.mark.parametrize("switches", SWITCHES, ids=lambda v: "spo%d-norm%d-max%s" % v)
+def build(case, **kwargs):
+    """The case's strategy on n = 4 parameters (PGPE's α_π is fixed: π stays 1)."""
+    cls, options, _, _ = CASES[case]
+    rates = {k: v for k, v in RATES.items() if not (cls is jpgpe.PGPE and k == "lr_pi")}
+    return cls(4, (-2.0, 2.0), **rates, **options, **kwargs)
+
+
+@pytest.mark.parametrize("switches", SWITCHES, ids=lambda v: "spo%d-max%s" % v)
 @pytest.mark.parametrize("case", sorted(CASES))
 def test_update_equals_the_reference(case, switches):
-    kwargs, symmetric, exact = CASES[case]
-    positive_only, normalize, max_reward = switches
-    n = 4
+    _, _, symmetric, exact = CASES[case]
+    positive_only, max_reward = switches
     with x64():
-        s = jpgpe.MixturePGPE(n, (-2.0, 2.0), lr_mu=0.3, lr_sigma=0.25, lr_pi=0.2,
-                              sigma_positive_only=positive_only, normalize=normalize,
-                              max_reward=max_reward, dtype=jnp.float64, **kwargs)
-        K = s.num_components
+        s = build(case, sigma_positive_only=positive_only, max_reward=max_reward)
+        K, n = s.num_components, s.num_params
         rng = np.random.default_rng(zlib.crc32(repr((case, switches)).encode()))
         w = rng.uniform(0.1, 1.0, (K, n))
         mix = (w / w.sum(0), rng.normal(0.0, 1.0, (K, n)), rng.uniform(0.3, 1.5, (K, n)))
         ask_fn, tell = jax.jit(s.ask), jax.jit(s.tell)
-        default_floor = -1.0 if normalize and not symmetric else -math.inf
+        default_floor = -math.inf if symmetric else -1.0
         rows = s.num_pairs if symmetric else s.num_samples
         for trial, name in enumerate(FLOORS):
             state = state_with(s, mix, baseline=-1.0, best=0.3, num_updates=7,
                                min_factor=FLOORS[name])
             pop, ask = ask_fn(jax.random.key(trial), state)
             # m = 0.3 (or the known 0.5) and b = -1: a reward of -5 gives a factor below -1
-            # (-2.6 normalised, -4 not), -1.3 one in (-1, 0) (-0.2 and -0.3)
+            # (-2.6 or -8/3), -1.3 one in (-1, 0) (-0.23 or -0.2)
             r = rng.uniform(-6.0, 0.2, s.population_size)
             r[0] = (-5.0, -1.3, -5.0, -5.0)[trial]
             r[min(1, rows - 1)] = (-1.3, -5.0, -1.3, -1.3)[trial] if rows > 1 else r[0]
@@ -298,11 +290,12 @@ def test_update_equals_the_reference(case, switches):
                 k = min(2, rows)
                 r[rows:rows + k] = r[:k]  # the first pairs' mean is that value
             new = tell(state, ask, jnp.asarray(r))
-            draws = ask.perturbations if symmetric else ask.samples
+            draws, comps = ((ask.perturbations, ask.components) if symmetric
+                            else (ask.samples, np.zeros(ask.samples.shape, np.int32)))
             want = reference_update(
-                *mix, np.asarray(draws), np.asarray(ask.components), r, symmetric=symmetric,
+                *mix, np.asarray(draws), np.asarray(comps), r, symmetric=symmetric,
                 exact=exact, baseline=-1.0, best_prev=0.3, first=False,
-                lr=dict(mu=0.3, sigma=0.25, pi=0.2), normalize=normalize,
+                lr=dict(mu=s.lr_mu, sigma=s.lr_sigma, pi=s.lr_pi),
                 positive_only=positive_only, min_factor=floor_value(default_floor, name),
                 max_reward=max_reward)
             got = (new.mixture.weights, new.mixture.means, new.mixture.stds, new.baseline,
@@ -313,71 +306,35 @@ def test_update_equals_the_reference(case, switches):
             assert int(new.num_updates) == 8
 
 
-@pytest.mark.parametrize("case", ["SysMPGPE fused"])
-def test_baseline_before_and_decaying_maximum_equal_the_reference(case):
-    """``baseline_update="before"`` and ``max_reward_decay`` < 1 (issue 15's readings): a
-    best-so-far of 3 far above the rewards decays to b + 0.5 (3 − b), which changes m."""
-    kwargs, symmetric, exact = CASES[case]
-    n = 4
-    with x64():
-        s = jpgpe.MixturePGPE(n, (-2.0, 2.0), lr_mu=0.3, lr_sigma=0.25, lr_pi=0.2,
-                              sigma_positive_only=False, baseline_update="before",
-                              max_reward_decay=0.5, dtype=jnp.float64, **kwargs)
-        K = s.num_components
-        rng = np.random.default_rng(zlib.crc32(case.encode()))
-        w = rng.uniform(0.1, 1.0, (K, n))
-        mix = (w / w.sum(0), rng.normal(0.0, 1.0, (K, n)), rng.uniform(0.3, 1.5, (K, n)))
-        state = state_with(s, mix, baseline=-1.0, best=3.0, num_updates=7)
-        pop, ask = jax.jit(s.ask)(jax.random.key(3), state)
-        r = rng.uniform(-3.0, 0.2, s.population_size)
-        new = jax.jit(s.tell)(state, ask, jnp.asarray(r))
-        draws = ask.perturbations if symmetric else ask.samples
-        want = reference_update(
-            *mix, np.asarray(draws), np.asarray(ask.components), r, symmetric=symmetric,
-            exact=exact, baseline=-1.0, best_prev=3.0, first=False,
-            lr=dict(mu=0.3, sigma=0.25, pi=0.2), positive_only=False, min_factor=-1.0,
-            baseline_update="before", max_decay=0.5)
-        got = (new.mixture.weights, new.mixture.means, new.mixture.stds, new.baseline,
-               new.best_reward)
-        for label, a, b in zip(("weights", "means", "stds", "baseline", "best"), got, want):
-            np.testing.assert_allclose(np.asarray(a), b, rtol=1e-11, atol=1e-13,
-                                       err_msg=f"{case} {label}")
-
-
-def test_running_maximum_by_hand():
-    with x64():
-        # decay 1: the best seen; 0.5: the gap above b = 1 halves (3 -> 2) unless beaten
-        assert float(norm.running_maximum(3.0, 0.5, 1.0, 1.0)) == 3.0
-        assert float(norm.running_maximum(3.0, 0.5, 1.0, 0.5)) == 2.0
-        assert float(norm.running_maximum(3.0, 2.5, 1.0, 0.5)) == 2.5
-        assert float(norm.running_maximum(3.0, 0.5, 1.0, 0.0)) == 1.0
-        assert float(norm.running_maximum(-np.inf, 0.5, 1.0, 0.0)) == 0.5  # no NaN from 0·inf
-
-
 # ------------------------------------------------------------------ the pieces of one update
 
 def test_normalisation_factors_by_hand():
     with x64():
         rp, rm = jnp.array([3.0, 4.0, 1.0]), jnp.array([1.0, 4.0, -3.0])
-        f_mu, f = norm.symmetric_factors(rp, rm, 2.0, 4.0, True, -1.0)
-        # (r⁺ − r⁻)/(2m − r⁺ − r⁻) and ((r⁺ + r⁻)/2 − b)/(m − b), floored at −1
+        # (r⁺ − r⁻)/(2m − r⁺ − r⁻) and ((r⁺ + r⁻)/2 − b)/(m − b) (Eq. 16), floored at −1
+        f_mu, f = norm.symmetric_factors(rp, rm, 2.0, 4.0, -1.0)
         np.testing.assert_allclose(f_mu, [2 / 4, 0.0, 4 / 10], rtol=1e-14)  # 0/0 -> 0
         np.testing.assert_allclose(f, [0.0, 1.0, -1.0], rtol=1e-14)  # −3/2 floored
-        f_mu, f = norm.symmetric_factors(rp, rm, 2.0, 4.0, False, -np.inf)
-        np.testing.assert_allclose(f_mu, [1.0, 0.0, 2.0], rtol=1e-14)
-        np.testing.assert_allclose(f, [0.0, 2.0, -3.0], rtol=1e-14)
-        # m = b: the normalised spread factor has a zero denominator, hence 0
-        _, f = norm.symmetric_factors(rp, rm, 4.0, 4.0, True, -1.0)
+        # no floor: the same f_μ, and f = −3/2 kept
+        f_mu, f = norm.symmetric_factors(rp, rm, 2.0, 4.0, -np.inf)
+        np.testing.assert_allclose(f_mu, [2 / 4, 0.0, 4 / 10], rtol=1e-14)
+        np.testing.assert_allclose(f, [0.0, 1.0, -1.5], rtol=1e-14)
+        # m = b: the spread factor has a zero denominator, hence 0
+        _, f = norm.symmetric_factors(rp, rm, 4.0, 4.0, -1.0)
         np.testing.assert_array_equal(f, [0.0, 0.0, 0.0])
+        # r⁺ = r⁻ = m: the μ factor's denominator is 0, hence 0
+        f_mu, _ = norm.symmetric_factors(jnp.array([4.0]), jnp.array([4.0]), 2.0, 4.0, -1.0)
+        np.testing.assert_array_equal(f_mu, [0.0])
+        # (r − b)/(m − b) (Eq. 17), floored at −1, −2.5 or not at all
         r = jnp.array([5.0, 2.0, -10.0, 3.0])
-        np.testing.assert_allclose(norm.baseline_factor(r, 2.0, 5.0, True, -1.0),
+        np.testing.assert_allclose(norm.baseline_factor(r, 2.0, 5.0, -1.0),
                                    [1.0, 0.0, -1.0, 1 / 3], rtol=1e-14)
-        np.testing.assert_allclose(norm.baseline_factor(r, 2.0, 5.0, True, -2.5),
+        np.testing.assert_allclose(norm.baseline_factor(r, 2.0, 5.0, -2.5),
                                    [1.0, 0.0, -2.5, 1 / 3], rtol=1e-14)
-        np.testing.assert_allclose(norm.baseline_factor(r, 2.0, 5.0, False, -np.inf),
-                                   [3.0, 0.0, -12.0, 1.0], rtol=1e-14)
-        np.testing.assert_array_equal(norm.baseline_factor(r, 5.0, 5.0, True, -1.0), 0.0)
-        np.testing.assert_array_equal(norm.baseline_factor(r, 6.0, 5.0, True, -1.0), 0.0)
+        np.testing.assert_allclose(norm.baseline_factor(r, 2.0, 5.0, -np.inf),
+                                   [1.0, 0.0, -4.0, 1 / 3], rtol=1e-14)
+        np.testing.assert_array_equal(norm.baseline_factor(r, 5.0, 5.0, -1.0), 0.0)
+        np.testing.assert_array_equal(norm.baseline_factor(r, 6.0, 5.0, -1.0), 0.0)
 
 
 def test_safe_ratio_reference_maximum_and_moving_average():
@@ -396,12 +353,15 @@ def test_safe_ratio_reference_maximum_and_moving_average():
         assert not bool(ok) and np.all(np.isfinite(np.asarray(clean)))
 
 
-def test_floors_and_overflow_in_the_step():
-    """σ and π floors, renormalised π, and an overflowing entry keeping its old value."""
+@pytest.mark.parametrize("dense", [False, True])
+def test_floors_and_overflow_in_the_step(dense):
+    """σ and π floors (kernels.MIN_STD, MIN_WEIGHT), renormalised π, and an overflowing
+    entry keeping its old value, on the fused and the dense kernel."""
     with x64():
         s = jpgpe.SysMPGPE(2, (-1.0, 1.0), num_components=2, sigma_positive_only=False,
-                           min_std=0.05, min_weight=0.01, lr_pi=1.0, lr_sigma=1.0,
-                           dtype=jnp.float64)
+                           lr_pi=1.0, lr_sigma=1.0,
+                           optimizer=optax.sgd(1.0) if dense else None)
+        assert s.fused is not dense
         mix = ([[0.5, 0.5], [0.5, 0.5]], [[0.0, 0.0], [1.0, 1.0]], [[1.0, 1.0], [1.0, 1.0]])
         # the pair chooses component 0 of both parameters; ε² of the second overflows
         ask = symmetric_ask(mix, [[3.0, 1e200]], [[0, 0]])
@@ -410,7 +370,8 @@ def test_floors_and_overflow_in_the_step():
         mu, sd, w = (np.asarray(a) for a in (new.mixture.means, new.mixture.stds, new.mixture.weights))
         np.testing.assert_allclose(mu[0], [0.2 * 0.125 * 3.0, 0.2 * 0.125 * 1e200], rtol=1e-14)
         np.testing.assert_array_equal(mu[1], [1.0, 1.0])
-        # σ₀₀ = 1 + (-3)(9 - 1)/1 = -23, floored at 0.05; σ₀₁'s step is -inf: σ₀₁ stays 1
-        np.testing.assert_array_equal(sd, [[0.05, 1.0], [1.0, 1.0]])
-        # π₀ = 0.5 + 1 · (-3) < 0, floored at 0.01; the columns (0.01, 0.5) renormalised
-        np.testing.assert_allclose(w, [[0.01 / 0.51] * 2, [0.5 / 0.51] * 2], rtol=1e-14)
+        # σ₀₀ = 1 + (-3)(9 - 1)/1 = -23, floored at MIN_STD; σ₀₁'s step is -inf: σ₀₁ stays 1
+        np.testing.assert_array_equal(sd, [[MIN_STD, 1.0], [1.0, 1.0]])
+        # π₀ = 0.5 + 1 · (-3) < 0, floored at MIN_WEIGHT; the columns renormalised
+        total = MIN_WEIGHT + 0.5
+        np.testing.assert_allclose(w, [[MIN_WEIGHT / total] * 2, [0.5 / total] * 2], rtol=1e-14)
