@@ -26,6 +26,26 @@ def sphere(x):
     return -jnp.sum((x - 0.5) ** 2, axis=-1)
 
 
+class Stop(Exception):
+    """Raised by the run that :func:`crash_after_first_checkpoint` interrupts."""
+
+
+def crash_after_first_checkpoint(monkeypatch, path):
+    """Make ``optimize`` raise :class:`Stop` right after it writes its first checkpoint to
+    ``path`` (an interrupted run); returns the real ``driver.run_segments``."""
+    real = driver.run_segments
+
+    def run_segments(segment, carry, curves, schedule, done, boundary, on_done):
+        def report(seg):
+            on_done(seg)
+            if os.path.exists(path):
+                raise Stop
+        return real(segment, carry, curves, schedule, done, boundary, report)
+
+    monkeypatch.setattr(driver, "run_segments", run_segments)
+    return real
+
+
 class Recorder:
     """A stateful fitness that logs ``(updates done, params, values)`` of every call.
 
@@ -122,19 +142,7 @@ def test_a_resumed_run_evaluates_only_the_updates_after_its_checkpoint(tmp_path,
               checkpoint_path=path, checkpoint_every=2)
     full = jpgpe.optimize(s, Recorder(), jax.random.key(2), **{**kw, "checkpoint_path": None})
 
-    class Stop(Exception):
-        pass
-
-    real = driver.run_segments
-
-    def crash_after_first_checkpoint(segment, carry, curves, schedule, done, boundary, on_done):
-        def report(seg):
-            on_done(seg)
-            if os.path.exists(path):
-                raise Stop
-        return real(segment, carry, curves, schedule, done, boundary, report)
-
-    monkeypatch.setattr(driver, "run_segments", crash_after_first_checkpoint)
+    real = crash_after_first_checkpoint(monkeypatch, path)
     with pytest.raises(Stop):
         jpgpe.optimize(s, Recorder(), jax.random.key(2), **kw)
     jax.effects_barrier()
@@ -241,7 +249,8 @@ def test_a_checkpoint_is_resumed_only_by_the_same_run(tmp_path):
     jpgpe.optimize(s, sphere, jax.random.key(5), **kw)
     cases = [  # (strategy, fitness, key, the fingerprint entry named)
         (jpgpe.SysMPGPE(3, (-2.0, 2.0), num_components=2), sphere, 5,
-         'strategy: checkpoint has "SysMPGPE(num_params=3, init_interval=(-3.0, 3.0)'),
+         "strategy: checkpoint has {'strategy': 'SysMPGPE', 'num_params': 3, "
+         "'init_interval': [-3.0, 3.0]"),
         (s, lambda x, key: sphere(x), 5, "fitness: checkpoint has 'plain', this run has 'keyed'"),
         (s, sphere, 6, "key: checkpoint has [0, 5], this run has [0, 6]"),
     ]
@@ -255,25 +264,26 @@ def test_a_checkpoint_is_resumed_only_by_the_same_run(tmp_path):
 
 
 def test_static_options_away_from_their_defaults_are_in_the_fingerprint(tmp_path):
-    """A mixture strategy that differs only in a static numeric option (σ rule, initial σ,
-    optimizer, floors) does not resume another's checkpoint; the default repr is unchanged."""
+    """A mixture strategy that differs only in a static option (σ rule, initial σ, optimizer,
+    a post-step transform) does not resume another's checkpoint; the error names it."""
     import optax
 
     path = os.path.join(tmp_path, "c.npz")
     kw = dict(num_evaluations=8, num_log_points=1, progress=False, checkpoint_path=path)
-    jpgpe.optimize(jpgpe.SysMPGPE(3, BOX, num_components=2), sphere, jax.random.key(1), **kw)
-    assert repr(jpgpe.SysMPGPE(3, BOX, num_components=2)) == (
-        "SysMPGPE(num_params=3, init_interval=(-3.0, 3.0), num_components=2, "
-        "sampling='symmetric', responsibilities='simplified', num_pairs=1, normalize=True)")
-    for option, value, named in (("sigma_positive_only", False, "sigma_positive_only=False"),
-                                 ("init_std", 0.5, "init_std=0.5"),
-                                 ("optimizer", optax.adam(0.1), "optimizer='custom'"),
-                                 ("min_std", 1e-3, "min_std=0.001"),
-                                 ("min_weight", 1e-4, "min_weight=0.0001")):
-        other = jpgpe.SysMPGPE(3, BOX, num_components=2, **{option: value})
+    base = jpgpe.SysMPGPE(3, BOX, num_components=2)
+    jpgpe.optimize(base, sphere, jax.random.key(1), **kw)
+    assert repr(base) == "SysMPGPE(num_params=3, init_interval=(-3.0, 3.0), num_components=2)"
+    others = [(jpgpe.SysMPGPE(3, BOX, num_components=2, **{option: value}), named)
+              for option, value, named in (
+                  ("sigma_positive_only", False, "'sigma_positive_only': False"),
+                  ("init_std", 0.5, "'init_std': 0.5"),
+                  ("optimizer", optax.adam(0.1), "'optimizer': 'optax transformation'"))]
+    others.append((jpgpe.transforms.chain(base, jpgpe.transforms.prune(0.1)),
+                   "'transforms': [{'type': 'Prune', 'threshold': 0.1}]"))
+    for other, named in others:
         with pytest.raises(jpgpe.CheckpointError, match="belongs to a different run") as err:
             jpgpe.optimize(other, sphere, jax.random.key(1), resume=True, **kw)
-        assert named in str(err.value), (option, str(err.value))
+        assert named in str(err.value), (other, str(err.value))
 
 
 def test_keys_may_be_given_as_raw_uint32_data():
@@ -327,16 +337,18 @@ def test_known_optimum_and_max_reward_together_are_refused():
 
 
 def test_fitness_values_are_cast_to_the_strategys_dtype():
-    """A float64 (or integer) fitness of a float32 strategy: rewards in float32, so the
-    carried best reward keeps its dtype."""
-    with jax.enable_x64(True):
-        s = jpgpe.PGPE(2, BOX, dtype=jnp.float32)
-        for fn in (lambda x: -jnp.sum(x.astype(jnp.float64) ** 2, -1),
-                   lambda x: jnp.round(10 * x[:, 0]).astype(jnp.int32)):
+    """A fitness of another float width (or integer) than the strategy's (JAX's default
+    float): rewards in the strategy's dtype, so the carried best reward keeps it."""
+    for x64, dtype, other in ((False, np.float32, jnp.int32), (True, np.float64, jnp.float32),
+                              (True, np.float64, jnp.int32)):
+        with jax.enable_x64(x64):
+            s = jpgpe.PGPE(2, BOX)
+            assert np.dtype(s.dtype) == dtype
+            fn = lambda x: jnp.round(10 * x[:, 0] - jnp.sum(x**2, -1)).astype(other)  # noqa: E731
             res = jpgpe.optimize(s, fn, jax.random.key(0), num_evaluations=20, num_runs=2,
                                  num_log_points=2, progress=False)
-            assert res.best_reward.dtype == np.float32
-            assert np.asarray(res.final_state.best_reward).dtype == np.float32
+            assert res.best_reward.dtype == dtype
+            assert np.asarray(res.final_state.best_reward).dtype == dtype
 
 
 def test_the_kinds_of_fitness_are_named():

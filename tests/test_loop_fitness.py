@@ -14,6 +14,8 @@ import jpgpe
 from jpgpe.loop import driver, fitness
 from jpgpe.tasks.rastrigin import rastrigin
 
+from tests.test_loop_accounting import Stop, crash_after_first_checkpoint
+
 BOX = (-5.12, 5.12)
 
 
@@ -86,19 +88,7 @@ def test_a_stateful_run_resumes_with_its_state(tmp_path, monkeypatch):
               checkpoint_path=path, checkpoint_every=2)
     full = jpgpe.optimize(s, Counter(), jax.random.key(2), **{**kw, "checkpoint_path": None})
 
-    class Stop(Exception):
-        pass
-
-    real = driver.run_segments
-
-    def crash_after_first_checkpoint(segment, carry, curves, schedule, done, boundary, on_done):
-        def report(seg):
-            on_done(seg)
-            if os.path.exists(path):
-                raise Stop
-        return real(segment, carry, curves, schedule, done, boundary, report)
-
-    monkeypatch.setattr(driver, "run_segments", crash_after_first_checkpoint)
+    real = crash_after_first_checkpoint(monkeypatch, path)
     with pytest.raises(Stop):
         jpgpe.optimize(s, Counter(), jax.random.key(2), **kw)
     monkeypatch.setattr(driver, "run_segments", real)

@@ -5,7 +5,6 @@ import numpy as np
 import pytest
 
 import jpgpe
-from jpgpe.tasks.rastrigin import rastrigin
 
 FIELDS = ("best_reward", "best_params", "center_params", "evaluations", "mean_reward",
           "best_so_far", "center_reward", "num_nonfinite", "final_key")
@@ -87,9 +86,9 @@ def test_bad_calls_say_what_is_wrong():
 
 def test_one_hyperparameter_set_serves_every_strategy():
     """A single hyperparameter named tuple is one value for all strategies, not a sequence
-    of one per strategy (it is a tuple of 8 fields)."""
+    of one per strategy (it is a tuple of 5 fields)."""
     strategies = (jpgpe.SysMPGPE(N, (-2.0, 2.0), num_components=3),
-                  jpgpe.SysMPGPE(N, (-2.0, 2.0), num_components=3, pair_rule="sum"))
+                  jpgpe.SysMPGPE(N, (-2.0, 2.0), num_components=3, sigma_positive_only=False))
     hp = strategies[0].default_hyperparams()._replace(lr_mu=0.05)
     sizes = dict(num_evaluations=20, num_log_points=2, progress=False)
     keys = [jax.random.key(1), jax.random.key(2)]

@@ -178,7 +178,6 @@ def test_mismatched_or_corrupt_checkpoint_is_a_clear_error(tmp_path):
     (dict(lr_mu=0.0), ValueError, "lr_mu"),
     (dict(lr_sigma=-0.1), ValueError, "lr_sigma"),
     (dict(lr_pi=float("nan")), ValueError, "lr_pi"),
-    (dict(baseline_decay=1.0), ValueError, "baseline_decay"),
     (dict(max_reward=float("inf")), ValueError, "max_reward"),
     (dict(optimizer="adam"), TypeError, "optax"),
 ])
@@ -195,7 +194,6 @@ def test_bad_strategy_configuration(kwargs, error, match):
     (lambda: jpgpe.PGPE(3, (-1, 1), lr_pi=0.1), TypeError, "lr_pi does not apply"),
     (lambda: jpgpe.PGPE(3, (-1, 1), num_components=3), TypeError, "num_components"),
     (lambda: jpgpe.MPGPE(3, (-1, 1), num_samples=0), ValueError, "num_samples"),
-    (lambda: jpgpe.MixturePGPE(3, (-1, 1), responsibilities="exact"), ValueError, "simplified"),
     (lambda: jpgpe.ES(3, (-1, 1), num_parents=10, num_offspring=10), ValueError, "num_offspring > num_parents"),
     (lambda: jpgpe.ES(3, (-1, 1), init_step=0.0), ValueError, "init_step"),
     (lambda: jpgpe.clipup(max_speed=0.0), ValueError, "max_speed"),
@@ -288,8 +286,10 @@ def test_per_run_keys_make_each_run_depend_only_on_its_key():
 
 
 def test_optimize_runs_in_float64():
+    """Under x64 a strategy built there (JAX's default float) runs in float64."""
     with jax.enable_x64(True):
-        s = jpgpe.SysMPGPE(3, (-3.0, 3.0), num_components=3, dtype=jnp.float64)
+        s = jpgpe.SysMPGPE(3, (-3.0, 3.0), num_components=3)
         res = jpgpe.optimize(s, sphere_max, jax.random.key(0), num_evaluations=200, progress=False)
         assert np.asarray(res.final_state.mixture.means).dtype == np.float64
+        assert np.asarray(res.final_state.baseline).dtype == np.float64
         assert np.all(np.isfinite(res.best_reward))
