@@ -76,7 +76,7 @@ SHARDED_CHECK = textwrap.dedent("""
                     ["perturbations", list(eps.shape), list(sh.spec), len(sh.device_set)]))
                 return super().tell(state, ask_state, rewards)
         out = copy.copy(strategy)
-        out.__class__ = Spied
+        object.__setattr__(out, "__class__", Spied)  # strategies are frozen dataclasses
         return out
 
     def spied_fitness(seen):
