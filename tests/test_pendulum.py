@@ -15,7 +15,7 @@ from jpgpe.tasks import pendulum as pend
 from jpgpe.tasks.pendulum import Pendulum
 
 # Found by a dense random search (2e5 uniform vectors) + local refinement with the analytic
-# twin in float64 (docs/lab-notes/PENDULUM_NOTES.md). Its swing-up and balance is chaotic at the
+# twin in float64 (docs/research/pendulum.md). Its swing-up and balance is chaotic at the
 # upright switch, so the tests look at the median over round-off-sized perturbations.
 BALANCING_W = (-1.3669, 15.7276, 10.948)
 # Pure energy pumping (u ~ u_max sign(omega)) with a small bias for the first push: it keeps

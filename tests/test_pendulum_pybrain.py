@@ -1,5 +1,5 @@
-"""The PyBrain pendulum (issue 14): constants, Coulomb friction against MuJoCo, swing count,
-and the traced-constant rollouts of the Fig. 7 map."""
+"""The PyBrain pendulum (docs/research/pendulum.md): constants, Coulomb friction against
+MuJoCo, swing count, and the traced-constant rollouts of the Fig. 7 map."""
 import jax
 import jax.numpy as jnp
 import numpy as np
