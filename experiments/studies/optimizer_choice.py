@@ -14,6 +14,8 @@ runs' final bests, the comparisons and the verdict), ``final_best.png``, ``manif
 
     python -m experiments.studies.optimizer_choice --out results/optimizer_choice
     python -m experiments.studies.optimizer_choice --quick
+    python -m experiments.studies.optimizer_choice --control --seed 1 \
+        --out results/optimizer_choice/ellipsoid_control   # amendment 4: the step-size control
 """
 from __future__ import annotations
 
@@ -41,6 +43,8 @@ ARMS = ("plain", "adam", "adam_scaled", "clipup", "clipup_scaled")
 RESAMPLES = 10_000
 #: an arm of the pendulum task may take at most this long, else the task is left out
 PENDULUM_LIMIT_S = 120.0
+#: amendment 4: the plain step's α_μ = α_σ (α_π = α/2) of the control on the ellipsoid, PGPE
+CONTROL_RATES = (0.02, 0.05)
 #: quick sizes: dimension, evaluations (pendulum: episode steps)
 QUICK = dict(dims=8, evaluations=2_000, steps=50)
 
@@ -223,6 +227,9 @@ def plot(path, rows: list[dict], finals: dict) -> None:
 
 def parse(argv=None) -> argparse.Namespace:
     p = cli.make_parser(EXPERIMENT, __doc__, module=__spec__.name, runs=20, evaluations=0)
+    p.add_argument("--control", action="store_true",
+                   help="run amendment 4's control instead (ellipsoid, PGPE, plain step at "
+                        "the smaller step sizes of CONTROL_RATES)")
     p.add_argument("--tasks", default=None,
                    help="comma-separated tasks (default all, in the registered order)")
     args = cli.parse_args(p, argv, quick=dict(runs=3, evaluations=QUICK["evaluations"]))
@@ -231,9 +238,35 @@ def parse(argv=None) -> argparse.Namespace:
     return args
 
 
+def control(args, meta) -> dict:
+    """Amendment 4: PGPE's plain step at :data:`CONTROL_RATES` on the ellipsoid, with the
+    keys of the ellipsoid PGPE cell at ``--seed``."""
+    table = tasks(args.quick)
+    task, name = table["ellipsoid"], "ellipsoid"
+    cell = list(table).index(name) * len(STRATEGIES)
+    key = jax.random.fold_in(jax.random.key(args.seed), cell)
+    rows, finals = [], {}
+    for i, lr in enumerate(CONTROL_RATES):
+        t = dataclasses.replace(task, rates=dict(lr_mu=lr, lr_sigma=lr, lr_pi=lr / 2))
+        best, wall = run_arm("plain", "PGPE", t, key, args.runs, args.evaluations or t.evaluations)
+        stats = arm_stats(best, True, [args.seed, cell, 100 + i])
+        rows.append(dict(task=name, strategy="PGPE", arm=f"plain_lr{lr}", cell=cell,
+                         runs=args.runs, lr_mu=lr, lr_sigma=lr, **stats,
+                         min=float(best.min()), max=float(best.max()), wall_s=round(wall, 1)))
+        finals[f"plain_lr{lr}"] = best.tolist()
+        print(f"control plain α={lr}: median {stats['median']:.6g} "
+              f"[{stats['ci95_lo']:.6g}, {stats['ci95_hi']:.6g}]  {wall:.0f} s", flush=True)
+    records.write_csv(args.out / "cells.csv", rows)
+    records.write_summary(args.out, meta, rows, figure="study", experiment=EXPERIMENT,
+                          final_best=finals)
+    return {"rows": rows}
+
+
 def main(argv=None) -> dict:
     args = parse(argv)
     meta = records.metadata(args)
+    if args.control:
+        return control(args, meta)
     table = tasks(args.quick)
     rows, finals, dropped = [], {}, {}
     for t, name in enumerate(args.tasks):
