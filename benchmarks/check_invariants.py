@@ -36,10 +36,8 @@ from typing import Callable, NamedTuple
 import jax
 import jax.numpy as jnp
 import numpy as np
-import optax
 
 import jpgpe
-from jpgpe.optimizers import is_plain_step
 
 #: reward sources, in the order of their vmap lanes
 SOURCES = ("cauchy", "huge", "alternating", "plateau", "nonfinite", "drift")
@@ -57,8 +55,6 @@ def strategies(num_params: int = 5) -> dict[str, Callable[[], jpgpe.strategy.Str
         "SysMPGPE-4pairs": lambda: jpgpe.SysMPGPE(n, box, num_components=5, num_pairs=4),
         "SysMPGPE-sigma-all": lambda: jpgpe.SysMPGPE(n, box, num_components=5, num_pairs=2,
                                                     sigma_positive_only=False),
-        "PGPE-adam": lambda: jpgpe.PGPE(n, box, num_pairs=2, optimizer=optax.adam(1.0),
-                                        lr_mu=0.01, lr_sigma=0.01),
         "ES": lambda: jpgpe.ES(n, box, num_parents=3, num_offspring=12),
     }
 
@@ -114,7 +110,7 @@ def _observe(strategy, old, new) -> Record:
         min_std=jnp.min(sd),
         min_std_ratio=jnp.min(sd / old.mixture.stds),
         # best_reward is −inf until a finite reward is seen, never NaN or +inf
-        all_finite=_finite((new.mixture, new.opt_state, new.baseline))
+        all_finite=_finite((new.mixture, new.baseline))
         & ~jnp.isnan(new.best_reward) & (new.best_reward < jnp.inf),
         min_step=inf, max_step=-inf, updates=jnp.int32(1),
     )
@@ -167,7 +163,7 @@ def violations(strategy, rec: dict) -> list[str]:
         out.append(f"negative weight {rec['min_weight']}")
     if not rec["min_std"] > 0:
         out.append(f"sigma not positive: {rec['min_std']}")
-    if strategy.sigma_positive_only and is_plain_step(strategy.step_transformation):
+    if getattr(strategy, "sigma_positive_only", False):
         bound = 1.0 - float(strategy.default_hyperparams().lr_sigma)
         if not rec["min_std_ratio"] >= bound * (1 - 1e-5):
             out.append(f"one update shrank sigma by {rec['min_std_ratio']} < 1 - lr_sigma = {bound}")

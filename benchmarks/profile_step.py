@@ -25,9 +25,9 @@ medians reported. The pieces:
   tell: gradient     reward factors and the per-pair (P, n) contributions of the chosen
                      components (all the default fused tell needs before writing them)
   tell: dense scatter+apply  those contributions averaged into (K, n) arrays by (P, K, n)
-                     masks, then :func:`jpgpe.kernels.dense_update` (the optax update, the
-                     α-scaled step, the floors, π renormalised, the finiteness guard: the
-                     path of a stateful optax optimiser)
+                     masks, then :func:`jpgpe.kernels.dense_update` (the α-scaled step,
+                     the floors, π renormalised, the finiteness guard: the path of
+                     several pairs with K > 1)
   tell: floors       :func:`jpgpe.kernels.floor` alone (σ and π floors, part of "apply")
   tell: full         ``strategy.tell`` (non-finite policy, baseline, gradient, and with the
                      default plain step :func:`jpgpe.kernels.fused_update`, the write of
@@ -109,11 +109,11 @@ def make_pieces(s, fitness_fn, updates, runs, key):
         return s._pair_gradients(ask, r, state.baseline, jnp.max(r) + 1.0, hp_of(state))
 
     def dense_apply(state, ask, r):
-        """The same averaged into (K, n) arrays, applied by the dense optax path."""
+        """The same averaged into (K, n) arrays, applied by the dense path."""
         mask = dist.component_mask(ask.components, s.num_components)
         grads = s._average_into_components(mask, gradient(state, ask, r))
-        mixture, _ = kernels.dense_update(s.step_transformation, state.opt_state, state.mixture,
-                                          grads, s._step_sizes(hp_of(state)), jnp.bool_(True))
+        mixture = kernels.dense_update(state.mixture, grads, s._step_sizes(hp_of(state)),
+                                       jnp.bool_(True))
         return state._replace(mixture=mixture)
 
     pieces = {

@@ -14,12 +14,11 @@ Every strategy is registered (:func:`register`, :func:`registered`); post-step t
 of the mixture: :mod:`jpgpe.transforms`. The loop: :func:`optimize` (``lax.scan`` over
 updates, ``vmap`` over runs), in :mod:`jpgpe.loop`.
 """
-from . import distributions, kernels, normalization, optimizers, strategies, transforms, tuning
+from . import distributions, kernels, normalization, strategies, transforms, tuning
 from . import loop, presets, rl, tasks
 from .checkpoint import CheckpointError
 from .distributions import Mixture
 from .loop import OptimizeResult, optimize, optimize_together
-from .optimizers import clipup
 from .strategies import (ES, MPGPE, PGPE, ESHyperparams, ESState, MixtureHyperparams,
                          MixturePGPE, MixtureState, SysMPGPE)
 from .strategy import Strategy, register, registered
@@ -33,8 +32,8 @@ globals().update(STRATEGIES)  # a strategy module added to jpgpe/strategies/ is 
 __all__ = [
     "PGPE", "MPGPE", "SysMPGPE", "ES", "MixturePGPE", "Mixture", "MixtureHyperparams",
     "MixtureState", "ESHyperparams", "ESState", "OptimizeResult", "optimize",
-    "optimize_together", "clipup", "Strategy", "register", "registered",
-    "CheckpointError", "distributions", "kernels", "loop", "normalization", "optimizers",
+    "optimize_together", "Strategy", "register", "registered",
+    "CheckpointError", "distributions", "kernels", "loop", "normalization",
     "presets", "rl", "strategies", "tasks", "transforms", "tuning", "STRATEGIES",
 ]
 __all__ += [name for name in STRATEGIES if name not in __all__]

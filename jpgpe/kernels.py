@@ -4,14 +4,15 @@ The estimate ĝ itself (Eq. 12-17) is computed by the strategy's estimator
 (:mod:`jpgpe.strategies.symmetric`, :mod:`jpgpe.strategies.baseline`); this module
 only turns it into a new mixture, in one of two equivalent ways:
 
-* :func:`dense_update`: ĝ for every ``(K, n)`` entry goes through an optax transformation
-  (fed −ĝ, as optax minimises), is scaled by α_μ, α_σ, α_π and added; then σ and π are
-  floored and every column of π renormalised. Any optax transformation works here.
-* :func:`fused_update`: the paper's plain step (Δ = α ĝ) when each parameter moves exactly
-  one component per update (symmetric sampling with one pair, or K = 1). The step and the
-  floors run on those ``(1, n)`` entries only, which are then written into the ``(K, n)``
-  mixture; π is renormalised over every column. It gives the same mixture as
-  :func:`dense_update` with the plain step (``tests/test_kernels.py``).
+Both take the paper's plain step, Δ = α ĝ with α_μ, α_σ, α_π (Eq. 12, 14-17):
+
+* :func:`dense_update`: on every ``(K, n)`` entry; then σ and π are floored and every
+  column of π renormalised.
+* :func:`fused_update`: when each parameter moves exactly one component per update
+  (symmetric sampling with one pair, or K = 1). The step and the floors run on those
+  ``(1, n)`` entries only, which are then written into the ``(K, n)`` mixture; π is
+  renormalised over every column. It gives the same mixture as :func:`dense_update`
+  (``tests/test_kernels.py``).
 
 :func:`use_fused` says which one an update takes. Both share :func:`step` and
 :func:`floor`, so each rule is written once.
@@ -38,7 +39,7 @@ def tree_select(condition: Array, on_true, on_false):
 
 
 def as_groups(mixture: Mixture) -> dict:
-    """The mixture as the ``{"weights", "means", "stds"}`` dict that optax and the step see."""
+    """The mixture as the ``{"weights", "means", "stds"}`` dict that the step sees."""
     return {"weights": mixture.weights, "means": mixture.means, "stds": mixture.stds}
 
 
@@ -54,26 +55,23 @@ def floor(params: dict) -> dict:
             "stds": jnp.maximum(params["stds"], MIN_STD)}
 
 
-def use_fused(plain_step: bool, num_components: int, num_pairs: int) -> bool:
-    """Whether a symmetric-pairs update can take :func:`fused_update`: the plain step, and
-    one component per parameter moved (K = 1 or a single pair). Baseline samples move
-    every component: they always take :func:`dense_update`."""
-    return plain_step and (num_components == 1 or num_pairs == 1)
+def use_fused(num_components: int, num_pairs: int) -> bool:
+    """Whether a symmetric-pairs update can take :func:`fused_update`: one component per
+    parameter moved (K = 1 or a single pair). Baseline samples move every component: they
+    always take :func:`dense_update`."""
+    return num_components == 1 or num_pairs == 1
 
 
-def dense_update(optimizer, opt_state, mixture: Mixture, grads: dict, lr: dict, ok: Array):
-    """Step every entry by the optax transformation's output; returns ``(mixture, opt_state)``.
+def dense_update(mixture: Mixture, grads: dict, lr: dict, ok: Array) -> Mixture:
+    """The plain step on every ``(K, n)`` entry, the floors, π renormalised.
 
     ``grads`` are ``(K, n)`` reward-gradient estimates per group; where ``ok`` is false the
-    old mixture and optimizer state are returned.
+    old mixture is returned.
     """
-    params = as_groups(mixture)
-    loss_grads = jax.tree.map(jnp.negative, grads)
-    updates, new_opt_state = optimizer.update(loss_grads, opt_state, params)
-    p = floor(step(params, updates, lr))
+    p = floor(step(as_groups(mixture), grads, lr))
     new = Mixture(weights=p["weights"] / p["weights"].sum(-2, keepdims=True),
                   means=p["means"], stds=p["stds"])
-    return tree_select(ok, (new, new_opt_state), (mixture, opt_state))
+    return tree_select(ok, new, mixture)
 
 
 def fused_update(mixture: Mixture, entries: dict, grads: dict, mask: Array | None, lr: dict,

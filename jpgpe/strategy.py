@@ -24,7 +24,6 @@ from typing import Any, ClassVar, Mapping, NamedTuple
 
 import jax
 import jax.numpy as jnp
-import optax
 
 from . import normalization, validation
 from .kernels import tree_select
@@ -167,14 +166,13 @@ class Strategy(abc.ABC):
     def fingerprint(self) -> dict[str, Any]:
         """The configuration as JSON-able values: the class name and every field.
 
-        Checkpoints and warm starts compare it; a field that holds a function (an optax
-        transformation) is named by its type, since functions have no stable text.
+        Checkpoints compare it; a field that holds another object is named by its type.
         """
         fields = {f.name: _describe(getattr(self, f.name)) for f in dataclasses.fields(self)}
         return {"strategy": type(self).__name__, **fields}
 
     def __repr__(self) -> str:
-        shown = [f"{f.name}={_text(getattr(self, f.name))}" for f in dataclasses.fields(self)
+        shown = [f"{f.name}={getattr(self, f.name)!r}" for f in dataclasses.fields(self)
                  if f.repr and not _is_default(f, getattr(self, f.name))]
         return f"{type(self).__name__}({', '.join(shown)})"
 
@@ -183,16 +181,8 @@ def _is_default(field: dataclasses.Field, value) -> bool:
     return field.default is not dataclasses.MISSING and value == field.default
 
 
-def _text(value) -> str:
-    if isinstance(value, optax.GradientTransformation):
-        return "<optax transformation>"
-    return repr(value)
-
-
 def _describe(value):
     """A JSON-able, process-independent description of a field value."""
-    if isinstance(value, optax.GradientTransformation):
-        return "optax transformation"
     if isinstance(value, Strategy):
         return value.fingerprint()
     if isinstance(value, (tuple, list)):

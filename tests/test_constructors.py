@@ -10,7 +10,6 @@ import math
 
 import jax
 import numpy as np
-import optax
 import pytest
 
 import jpgpe
@@ -54,8 +53,6 @@ def test_the_constructors_defaults(name):
     if k is not None:
         assert s.num_components == k
         assert s.sigma_positive_only is True and s.init_std is None
-        assert s.optimizer is None
-        assert s.step_transformation is jpgpe.optimizers.paper_step()
         state = s.init(jax.random.key(0))
         assert state.mixture.means.shape == (k, 3)
         assert int(state.num_updates) == 0 and float(state.baseline) == 0.0
@@ -81,12 +78,10 @@ def test_every_argument_reaches_the_strategy():
     np.testing.assert_allclose(state.mixture.means[:, 0], [-3 + 4 / 3, 1.0, 5 - 4 / 3], rtol=1e-6)
 
     s = jpgpe.SysMPGPE(2, (0.0, 1.0), num_components=4, num_pairs=3, lr_mu=0.1, lr_sigma=0.3,
-                       lr_pi=0.05, optimizer=optax.adam(1.0))
+                       lr_pi=0.05)
     assert (s.num_components, s.num_pairs, s.population_size) == (4, 3, 6) and not s.fused
     assert tuple(s.default_hyperparams())[:3] == (0.1, 0.3, 0.05)
     assert s.default_hyperparams().min_factor == -math.inf  # symmetric pairs: no floor
-    assert "optimizer=<optax transformation>" in repr(s)
-    assert s.fingerprint()["optimizer"] == "optax transformation"
 
     s = jpgpe.SysMPGPE(2, (-4.0, 2.0), init_std="interval")
     np.testing.assert_allclose(s.init(jax.random.key(0)).mixture.stds, 6 / math.sqrt(12),
@@ -109,8 +104,7 @@ def test_every_argument_reaches_the_strategy():
 
 
 def test_bad_arguments_fail_with_messages_that_say_why():
-    with pytest.raises(TypeError, match=r"^optimizer must be an optax.GradientTransformation "
-                                        r"\(e.g. optax.adam\(1.0\)\), got object$"):
+    with pytest.raises(TypeError, match="optimizer"):  # removed in 1.0 (the plain step only)
         jpgpe.SysMPGPE(2, optimizer=object())
     with pytest.raises(ValueError, match="^num_params must be an integer >= 1, got 0$"):
         jpgpe.SysMPGPE(0)
@@ -237,16 +231,6 @@ def test_equal_strategies_share_their_compiled_programs(name, kwargs):
     assert programs(b, _fitness, 1.0, None, 2, 1) is first
     other = example(name, kwargs, init_interval=(-3.0, 3.0))
     assert programs(other, _fitness, 1.0, None, 2, 1) is not first
-
-
-def test_an_optimizer_is_part_of_the_configuration():
-    """Two optax transformations are equal only when they are the same object."""
-    adam = optax.adam(1.0)
-    assert jpgpe.SysMPGPE(3, optimizer=adam) == jpgpe.SysMPGPE(3, optimizer=adam)
-    assert jpgpe.SysMPGPE(3, optimizer=adam) != jpgpe.SysMPGPE(3, optimizer=optax.adam(1.0))
-    assert jpgpe.SysMPGPE(3, optimizer=adam) != jpgpe.SysMPGPE(3)
-    # the paper's step given explicitly is the default
-    assert jpgpe.SysMPGPE(3, optimizer=jpgpe.optimizers.paper_step()) == jpgpe.SysMPGPE(3)
 
 
 @pytest.mark.parametrize("name, kwargs", EXAMPLES, ids=EXAMPLE_IDS)

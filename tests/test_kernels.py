@@ -1,7 +1,7 @@
 """The two ways of applying a PGPE-family update (jpgpe.kernels) give the same mixture.
 
-The fused kernel runs for the paper's plain step when one component per parameter moves;
-``optax.sgd(1.0)`` is the same step through the dense path. Over every configuration of
+The fused kernel runs when one component per parameter moves; the dense twin of
+``tests/dense.py`` takes the same step through the dense path. Over every configuration of
 switches the fused kernel serves, both must give the same new state from the same state
 and rewards, at every update of a long run that includes batches with NaN rewards and
 batches where no reward is finite. (Whole trajectories are not compared: they are chaotic,
@@ -10,10 +10,10 @@ so rounding-level differences grow.)
 import jax
 import jax.numpy as jnp
 import numpy as np
-import optax
 import pytest
 
 import jpgpe
+from dense import dense
 from jpgpe import kernels
 
 N = 5
@@ -53,21 +53,20 @@ def both_paths(dense, fused, key, num_updates):
     return jax.lax.scan(step, state, jax.random.split(key, num_updates))
 
 
-def make(k, p, sigma_positive_only, max_reward, min_factor, optimizer=None):
+def make(k, p, sigma_positive_only, max_reward, min_factor):
     return jpgpe.SysMPGPE(N, (-2.0, 2.0), num_components=k, num_pairs=p,
                           sigma_positive_only=sigma_positive_only, max_reward=max_reward,
-                          min_factor=min_factor, optimizer=optimizer,
-                          lr_mu=0.3, lr_sigma=0.2, lr_pi=0.2)
+                          min_factor=min_factor, lr_mu=0.3, lr_sigma=0.2, lr_pi=0.2)
 
 
 @pytest.mark.parametrize("k, p", FUSED_SIZES)
 @pytest.mark.parametrize("sigma_positive_only, max_reward, min_factor", SWITCHES)
 def test_fused_kernel_equals_dense_path(k, p, sigma_positive_only, max_reward, min_factor):
     fused = make(k, p, sigma_positive_only, max_reward, min_factor)
-    dense = make(k, p, sigma_positive_only, max_reward, min_factor, optimizer=optax.sgd(1.0))
-    assert fused.fused and not dense.fused
+    slow = dense(make(k, p, sigma_positive_only, max_reward, min_factor))
+    assert fused.fused and not slow.fused
     key = jax.random.key(4)
-    final, (gap, same_count) = jax.jit(lambda k_: both_paths(dense, fused, k_, 120))(key)
+    final, (gap, same_count) = jax.jit(lambda k_: both_paths(slow, fused, k_, 120))(key)
     assert np.all(np.asarray(same_count))
     assert float(np.max(np.asarray(gap))) < 1e-5, np.asarray(gap)
     start = fused.init(jax.random.fold_in(key, 0)).mixture.means
@@ -75,15 +74,12 @@ def test_fused_kernel_equals_dense_path(k, p, sigma_positive_only, max_reward, m
 
 
 def test_fused_is_chosen_by_what_the_update_needs():
-    plain = jpgpe.optimizers.paper_step()
     assert jpgpe.SysMPGPE(3, num_pairs=1).fused
     assert jpgpe.PGPE(3, num_pairs=8).fused
-    assert jpgpe.SysMPGPE(3, num_pairs=1, optimizer=plain).fused  # the same step, explicit
     assert not jpgpe.SysMPGPE(3, num_pairs=2).fused  # two pairs may move two components
     assert not hasattr(jpgpe.MPGPE(3), "fused")  # baseline samples move every component
-    assert not jpgpe.SysMPGPE(3, optimizer=optax.adam(1.0)).fused  # a stateful step
-    assert kernels.use_fused(True, 1, 5) and not kernels.use_fused(False, 1, 1)
-    assert not kernels.use_fused(True, 2, 2)
+    assert kernels.use_fused(1, 5) and kernels.use_fused(3, 1)
+    assert not kernels.use_fused(2, 2)
 
 
 def test_fused_update_writes_only_the_moving_entries():

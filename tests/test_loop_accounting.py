@@ -264,10 +264,8 @@ def test_a_checkpoint_is_resumed_only_by_the_same_run(tmp_path):
 
 
 def test_static_options_away_from_their_defaults_are_in_the_fingerprint(tmp_path):
-    """A mixture strategy that differs only in a static option (σ rule, initial σ, optimizer,
-    a post-step transform) does not resume another's checkpoint; the error names it."""
-    import optax
-
+    """A mixture strategy that differs only in a static option (σ rule, initial σ, a
+    post-step transform) does not resume another's checkpoint; the error names it."""
     path = os.path.join(tmp_path, "c.npz")
     kw = dict(num_evaluations=8, num_log_points=1, progress=False, checkpoint_path=path)
     base = jpgpe.SysMPGPE(3, BOX, num_components=2)
@@ -276,8 +274,7 @@ def test_static_options_away_from_their_defaults_are_in_the_fingerprint(tmp_path
     others = [(jpgpe.SysMPGPE(3, BOX, num_components=2, **{option: value}), named)
               for option, value, named in (
                   ("sigma_positive_only", False, "'sigma_positive_only': False"),
-                  ("init_std", 0.5, "'init_std': 0.5"),
-                  ("optimizer", optax.adam(0.1), "'optimizer': 'optax transformation'"))]
+                  ("init_std", 0.5, "'init_std': 0.5"))]
     others.append((jpgpe.transforms.chain(base, jpgpe.transforms.prune(0.1)),
                    "'transforms': [{'type': 'Prune', 'threshold': 0.1}]"))
     for other, named in others:

@@ -179,7 +179,6 @@ def test_mismatched_or_corrupt_checkpoint_is_a_clear_error(tmp_path):
     (dict(lr_sigma=-0.1), ValueError, "lr_sigma"),
     (dict(lr_pi=float("nan")), ValueError, "lr_pi"),
     (dict(max_reward=float("inf")), ValueError, "max_reward"),
-    (dict(optimizer="adam"), TypeError, "optax"),
 ])
 def test_bad_strategy_configuration(kwargs, error, match):
     base = dict(num_params=3, init_interval=(-1.0, 1.0))
@@ -196,8 +195,6 @@ def test_bad_strategy_configuration(kwargs, error, match):
     (lambda: jpgpe.MPGPE(3, (-1, 1), num_samples=0), ValueError, "num_samples"),
     (lambda: jpgpe.ES(3, (-1, 1), num_parents=10, num_offspring=10), ValueError, "num_offspring > num_parents"),
     (lambda: jpgpe.ES(3, (-1, 1), init_step=0.0), ValueError, "init_step"),
-    (lambda: jpgpe.clipup(max_speed=0.0), ValueError, "max_speed"),
-    (lambda: jpgpe.clipup(momentum=1.0), ValueError, "momentum"),
 ])
 def test_bad_configuration_of_other_strategies(make, error, match):
     with pytest.raises(error, match=match):

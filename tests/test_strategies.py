@@ -1,9 +1,8 @@
 """One contract for every strategy: jit, vmap over runs and hyperparameters, determinism,
-invariants over long random-reward runs, optax drop-ins, the non-finite policy."""
+invariants over long random-reward runs, the non-finite policy."""
 import jax
 import jax.numpy as jnp
 import numpy as np
-import optax
 import pytest
 
 import jpgpe
@@ -136,24 +135,7 @@ def test_vmap_over_learning_rates_is_one_sweep(name):
 # ±1e30, alternating, plateau, non-finite and drifting rewards) are tests/test_invariants.py.
 
 
-def random_search_gap(budget, seed=0):
-    """The best |x − 0.7|² of ``budget`` uniform samples in the registry's box [−2, 2]^N."""
-    x = np.random.default_rng(seed).uniform(-2.0, 2.0, (budget, N))
-    return float(((x - 0.7) ** 2).sum(1).min())
-
-
-@pytest.mark.parametrize("optimizer", [optax.adam(1.0), jpgpe.clipup(max_speed=2.0), optax.sgd(1.0, momentum=0.5)])
-@pytest.mark.parametrize("name", ["PGPE", "SysMPGPE", "MPGPE"])
-def test_optax_transformations_are_drop_in(name, optimizer):
-    """300 updates through the transformation put the centre 5x closer to the optimum than
-    random search gets with the same evaluations (about 0.5-1 here)."""
-    s = REGISTRY[name](optimizer=optimizer, **rates(name, 0.05, 0.02, 0.02))
-    state = jax.jit(lambda k: run_updates(s, k, 300))(jax.random.key(1))
-    gap = -float(sphere(s.center(state)[None])[0])
-    assert gap < random_search_gap(300 * s.population_size) / 5, gap
-
-
-def test_default_optimizer_is_the_papers_plain_step():
+def test_the_update_is_the_papers_plain_step():
     """One symmetric PGPE update by hand (Eq. 14-16 with m = best seen) vs the strategy."""
     s = jpgpe.PGPE(3, (-1.0, 1.0), lr_mu=0.2, lr_sigma=0.1)
     state = s.init(jax.random.key(0))

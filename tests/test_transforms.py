@@ -14,10 +14,10 @@ import os
 import jax
 import jax.numpy as jnp
 import numpy as np
-import optax
 import pytest
 
 import jpgpe
+from dense import dense as dense_twin
 from jpgpe import transforms
 from jpgpe.distributions import Mixture
 from jpgpe.loop import driver
@@ -237,11 +237,11 @@ def test_no_transform_gives_the_inner_strategys_states():
 
 @pytest.mark.parametrize("k, p", [(1, 3), (4, 1)])
 def test_fused_and_dense_agree_with_the_transforms_on(k, p):
-    def make(optimizer=None):
-        inner = jpgpe.SysMPGPE(5, (-2.0, 2.0), num_components=k, num_pairs=p, lr_mu=0.3,
-                               lr_sigma=0.2, lr_pi=0.2, init_std="interval", optimizer=optimizer)
+    def make(twin=lambda s: s):
+        inner = twin(jpgpe.SysMPGPE(5, (-2.0, 2.0), num_components=k, num_pairs=p, lr_mu=0.3,
+                                    lr_sigma=0.2, lr_pi=0.2, init_std="interval"))
         return transforms.chain(inner, transforms.prune(0.2), transforms.bound_means())
-    fused, dense = make(), make(optax.sgd(1.0))
+    fused, dense = make(), make(dense_twin)
     assert fused.fused and not dense.fused
     final, (gap, _) = jax.jit(lambda key: both_paths(dense, fused, key, 120))(jax.random.key(4))
     assert float(np.max(np.asarray(gap))) < 1e-5

@@ -5,7 +5,7 @@ Every case runs in float64 with a negative σ/π factor and the paper's reward n
 ``min_factor`` (the floor of the factor: by default none, i.e. −∞, with symmetric sampling
 and −1 with baseline sampling; the paper's −1; or a value in between). The
 paths covered are the fused kernel (symmetric, K = 1 or one pair), the dense kernel
-(symmetric with several pairs, or a non-default optax step) and baseline sampling (K = 1
+(symmetric with several pairs, or the dense twin of tests/dense.py) and baseline sampling (K = 1
 and MPGPE's exact responsibilities). The reference below is written from
 docs/ALGORITHMS.md ("One update"), loop by loop, without any of jpgpe's code.
 """
@@ -17,10 +17,10 @@ import zlib
 import jax
 import jax.numpy as jnp
 import numpy as np
-import optax
 import pytest
 
 import jpgpe
+from dense import dense as dense_twin
 from jpgpe import normalization as norm
 from jpgpe.distributions import Mixture
 from jpgpe.kernels import MIN_STD, MIN_WEIGHT
@@ -108,11 +108,7 @@ def state_with(s, mixture, *, baseline, best, num_updates, min_factor=None):
     mixture = Mixture(*(jnp.asarray(a, jnp.float64) for a in mixture))
     return state._replace(mixture=mixture, baseline=jnp.asarray(baseline, jnp.float64),
                           best_reward=jnp.asarray(best, jnp.float64),
-                          num_updates=jnp.asarray(num_updates, jnp.int32),
-                          opt_state=s.step_transformation.init({"weights": mixture.weights,
-                                                                "means": mixture.means,
-                                                                "stds": mixture.stds}),
-                          hyperparams=hp)
+                          num_updates=jnp.asarray(num_updates, jnp.int32), hyperparams=hp)
 
 
 def symmetric_ask(mixture, eps, comps):
@@ -146,8 +142,8 @@ PGPE_SIGMA = {
 @pytest.mark.parametrize("dense", [False, True])
 def test_pgpe_symmetric_update_by_hand(positive_only, dense):
     with x64():
-        s = jpgpe.PGPE(2, (-1.0, 1.0), sigma_positive_only=positive_only,
-                       optimizer=optax.sgd(1.0) if dense else None)
+        s = jpgpe.PGPE(2, (-1.0, 1.0), sigma_positive_only=positive_only)
+        s = dense_twin(s) if dense else s
         assert s.fused is not dense
         mix = ([[1.0, 1.0]], [[0.5, -1.0]], [[1.0, 2.0]])
         ask = symmetric_ask(mix, [[0.5, 3.0]], [[0, 0]])
@@ -246,7 +242,7 @@ def test_first_update_moves_only_the_means():
 RATES = dict(lr_mu=0.3, lr_sigma=0.25, lr_pi=0.2)
 CASES = {  # name -> (strategy class, constructor kwargs, symmetric, exact responsibilities)
     "PGPE fused": (jpgpe.PGPE, dict(num_pairs=3), True, False),
-    "PGPE dense": (jpgpe.PGPE, dict(num_pairs=3, optimizer=optax.sgd(1.0)), True, False),
+    "PGPE dense": (lambda *a, **kw: dense_twin(jpgpe.PGPE(*a, **kw)), dict(num_pairs=3), True, False),
     "SysMPGPE fused": (jpgpe.SysMPGPE, dict(num_components=3, num_pairs=1), True, False),
     "SysMPGPE dense": (jpgpe.SysMPGPE, dict(num_components=3, num_pairs=4), True, False),
     "PGPE baseline": (jpgpe.PGPE, dict(sampling="baseline", num_samples=3), False, True),
@@ -259,7 +255,7 @@ SWITCHES = [(True, None), (False, None), (True, 0.5), (False, 0.5)]  # (sigma_po
 def build(case, **kwargs):
     """The case's strategy on n = 4 parameters (PGPE's α_π is fixed: π stays 1)."""
     cls, options, _, _ = CASES[case]
-    rates = {k: v for k, v in RATES.items() if not (cls is jpgpe.PGPE and k == "lr_pi")}
+    rates = {k: v for k, v in RATES.items() if not (case.startswith("PGPE") and k == "lr_pi")}
     return cls(4, (-2.0, 2.0), **rates, **options, **kwargs)
 
 
@@ -359,8 +355,8 @@ def test_floors_and_overflow_in_the_step(dense):
     entry keeping its old value, on the fused and the dense kernel."""
     with x64():
         s = jpgpe.SysMPGPE(2, (-1.0, 1.0), num_components=2, sigma_positive_only=False,
-                           lr_pi=1.0, lr_sigma=1.0,
-                           optimizer=optax.sgd(1.0) if dense else None)
+                           lr_pi=1.0, lr_sigma=1.0)
+        s = dense_twin(s) if dense else s
         assert s.fused is not dense
         mix = ([[0.5, 0.5], [0.5, 0.5]], [[0.0, 0.0], [1.0, 1.0]], [[1.0, 1.0], [1.0, 1.0]])
         # the pair chooses component 0 of both parameters; ε² of the second overflows

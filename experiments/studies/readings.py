@@ -84,8 +84,8 @@ class Reading:
         best = running_maximum(state.best_reward, rewards.max(), baseline, hp.max_reward_decay)
         return best, norm.reference_maximum(hp.max_reward, best), baseline
 
-    def _next_state(self, state, mixture, opt_state, rewards, baseline, best, ok):
-        new = super()._next_state(state, mixture, opt_state, rewards, baseline, best, ok)
+    def _next_state(self, state, mixture, rewards, baseline, best, ok):
+        new = super()._next_state(state, mixture, rewards, baseline, best, ok)
         if self.baseline_timing == "after":
             return new
         # "before": b already took this batch in; where ok is false it stays

@@ -69,10 +69,8 @@ class MPGPE(MixturePGPE):
         hp = state.hyperparams
         best, m, baseline = self._reward_statistics(state, rewards)
         grads = self._gradient(state.mixture, ask.samples, rewards, baseline, m, hp)
-        mixture, opt_state = kernels.dense_update(
-            self.step_transformation, state.opt_state, state.mixture, grads,
-            self._step_sizes(hp), ok)
-        return self._next_state(state, mixture, opt_state, rewards, baseline, best, ok)
+        mixture = kernels.dense_update(state.mixture, grads, self._step_sizes(hp), ok)
+        return self._next_state(state, mixture, rewards, baseline, best, ok)
 
     def _gradient(self, mixture, theta, rewards, baseline, m, hp) -> dict:
         """ĝ from single samples against the baseline (Eq. 11, 12, 17), ``(K, n)`` per group."""

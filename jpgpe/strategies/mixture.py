@@ -13,7 +13,7 @@ MPGPE           K = 10      baseline samples, exact l_ik (Eq. 11) ``baseline``
 ==============  ==========  ====================================  ===============
 
 An update turns the rewards into a gradient estimate ĝ for (π, μ, σ) (the estimator's
-module) and applies it with :mod:`jpgpe.kernels`: through an optax transformation scaled by
+module) and applies it with :mod:`jpgpe.kernels`: the paper's plain step Δ = α ĝ with
 α_π, α_μ, α_σ, then π projected back onto the simplex and σ kept positive and finite.
 Every option's evidence: ``docs/ALGORITHMS.md``.
 """
@@ -26,13 +26,11 @@ from typing import Any, ClassVar, NamedTuple
 import jax
 import jax.numpy as jnp
 import numpy as np
-import optax
 
 from .. import distributions as dist
 from .. import kernels, validation
 from .. import normalization as norm
 from ..distributions import Mixture
-from ..optimizers import is_plain_step, paper_step
 from ..strategy import Strategy
 
 Array = jax.Array
@@ -63,7 +61,6 @@ class MixtureState(NamedTuple):
 
     Attributes:
       mixture: the search distribution, ``(K, n)`` leaves.
-      opt_state: the optax transformation's state over ``{"means", "stds", "weights"}``.
       baseline: moving-average reward baseline b (scalar).
       best_reward: the best reward seen so far, behind m (scalar; −inf before the first update).
       num_updates: updates done (int scalar).
@@ -71,7 +68,6 @@ class MixtureState(NamedTuple):
     """
 
     mixture: Mixture
-    opt_state: Any
     baseline: Array
     best_reward: Array
     num_updates: Array
@@ -97,8 +93,6 @@ class MixturePGPE(Strategy):
       init_std: initial σ of every component: None (the near-uniform default), a number,
         or ``"interval"``: (high − low)/√12, the σ of the uniform distribution on the
         interval, so that every component spans the whole interval.
-      optimizer: optax transformation for −ĝ (None: the paper's plain step,
-        :func:`jpgpe.optimizers.paper_step`); see :mod:`jpgpe.optimizers`.
     """
 
     Hyperparams: ClassVar[type] = MixtureHyperparams
@@ -116,7 +110,6 @@ class MixturePGPE(Strategy):
     min_factor: float | None = None
     sigma_positive_only: bool = True
     init_std: float | str | None = None
-    optimizer: optax.GradientTransformation | None = None
 
     def __post_init__(self):
         self._check_base_fields()
@@ -129,7 +122,6 @@ class MixturePGPE(Strategy):
             self._set("min_factor", validation.scalar("min_factor", self.min_factor))
         self._set("sigma_positive_only", _flag("sigma_positive_only", self.sigma_positive_only))
         self._set("init_std", _init_std(self.init_std))
-        self._set("optimizer", _optimizer(self.optimizer))
         self._check_draws()
         self.check_hyperparams(self.default_hyperparams())
 
@@ -150,11 +142,6 @@ class MixturePGPE(Strategy):
         if np.any(np.isinf(validation.as_numbers("max_reward", hp.max_reward))):
             raise ValueError(f"max_reward must be finite (or None/NaN for 'best seen'), got {hp.max_reward!r}")
         validation.as_numbers("min_factor", hp.min_factor)
-
-    @property
-    def step_transformation(self) -> optax.GradientTransformation:
-        """The optax transformation that turns −ĝ into the update (before α)."""
-        return paper_step() if self.optimizer is None else self.optimizer
 
     @property
     def initial_std(self) -> float | None:
@@ -186,7 +173,6 @@ class MixturePGPE(Strategy):
         dtype = mixture.means.dtype
         return MixtureState(
             mixture=mixture,
-            opt_state=self.step_transformation.init(kernels.as_groups(mixture)),
             baseline=jnp.zeros((), dtype),
             best_reward=jnp.full((), -jnp.inf, dtype),
             num_updates=jnp.zeros((), jnp.int32),
@@ -225,17 +211,15 @@ class MixturePGPE(Strategy):
         return best, norm.reference_maximum(state.hyperparams.max_reward, best), baseline
 
     @staticmethod
-    def _next_state(state: MixtureState, mixture, opt_state, rewards, baseline, best,
-                    ok) -> MixtureState:
+    def _next_state(state: MixtureState, mixture, rewards, baseline, best, ok) -> MixtureState:
         """The state after an update; where ``ok`` is false the scalars stay (the caller
-        guards the mixture and optimizer state)."""
+        guards the mixture)."""
         decay = jnp.asarray(BASELINE_DECAY, baseline.dtype)
         fresh = dict(baseline=norm.moving_average(baseline, rewards.mean(), decay),
                      best_reward=best, num_updates=state.num_updates + 1)
         old = dict(baseline=state.baseline, best_reward=state.best_reward,
                    num_updates=state.num_updates)
-        return state._replace(mixture=mixture, opt_state=opt_state,
-                              **kernels.tree_select(ok, fresh, old))
+        return state._replace(mixture=mixture, **kernels.tree_select(ok, fresh, old))
 
     def _spread_factor(self, factor):
         return jnp.where(factor > 0, factor, 0.0) if self.sigma_positive_only else factor
@@ -253,19 +237,10 @@ def _init_std(init_std):
         if init_std != "interval":
             raise ValueError(f"init_std must be None, a number > 0 or 'interval', got {init_std!r}")
         return init_std
-    if init_std is not None:
-        validation.positive("init_std", init_std)
-        return validation.scalar("init_std", init_std)
-    return None
-
-
-def _optimizer(optimizer):
-    """None for the paper's plain step (also when given explicitly), else the transformation."""
-    if optimizer is None or is_plain_step(optimizer):
+    if init_std is None:
         return None
-    if not isinstance(optimizer, optax.GradientTransformation):
-        raise TypeError(
-            f"optimizer must be an optax.GradientTransformation (e.g. optax.adam(1.0)), "
-            f"got {type(optimizer).__name__}"
-        )
-    return optimizer
+    validation.positive("init_std", init_std)
+    if np.ndim(init_std) != 0:
+        raise TypeError(f"init_std must be None, one number > 0 or 'interval', got shape "
+                        f"{np.shape(init_std)}")
+    return float(init_std)

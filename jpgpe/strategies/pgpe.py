@@ -29,7 +29,7 @@ class PGPE(SysMPGPE):
         latter returns ``jpgpe.MPGPE(num_components=1, num_samples=...)``, which is PGPE
         with baseline sampling.
       num_samples: samples per update with ``sampling="baseline"`` (default 1).
-      **kwargs: max_reward, min_factor, sigma_positive_only, init_std, optimizer (see
+      **kwargs: max_reward, min_factor, sigma_positive_only, init_std (see
         :class:`~jpgpe.strategies.mixture.MixturePGPE`).
     """
 

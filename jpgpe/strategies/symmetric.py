@@ -71,7 +71,7 @@ class SysMPGPE(MixturePGPE):
     @property
     def fused(self) -> bool:
         """Whether updates take :func:`jpgpe.kernels.fused_update` (see :func:`kernels.use_fused`)."""
-        return kernels.use_fused(self.optimizer is None, self.num_components, self.num_pairs)
+        return kernels.use_fused(self.num_components, self.num_pairs)
 
     def sample_axes(self) -> dict[str, int]:
         return {"population": self.population_size, "pairs": self.num_pairs}
@@ -95,13 +95,11 @@ class SysMPGPE(MixturePGPE):
         lr = self._step_sizes(hp)
         if self.fused:
             mixture = self._fused_update(state.mixture, ask, per_pair, lr, ok)
-            opt_state = state.opt_state
         else:
             mask = dist.component_mask(ask.components, self.num_components)
-            mixture, opt_state = kernels.dense_update(
-                self.step_transformation, state.opt_state, state.mixture,
-                self._average_into_components(mask, per_pair), lr, ok)
-        return self._next_state(state, mixture, opt_state, rewards, baseline, best, ok)
+            mixture = kernels.dense_update(
+                state.mixture, self._average_into_components(mask, per_pair), lr, ok)
+        return self._next_state(state, mixture, rewards, baseline, best, ok)
 
     def _pair_gradients(self, ask: SymmetricAsk, rewards, baseline, m, hp) -> dict:
         """Per-pair ĝ of the chosen components (Eq. 13-16): ``{"means", "stds", "weights"}``,
