@@ -288,7 +288,7 @@ def bench_group(simulator, batch, steps, reps, dtype, seed, unrolls, jacobians, 
     import jax
     import jax.numpy as jnp
 
-    from jpgpe.tuning import scan_unroll_for
+    from jpgpe.platforms import scan_unroll_for
 
     variants = []
     for jac in (jacobians if simulator == "mjx" else [None]):

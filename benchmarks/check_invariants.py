@@ -14,7 +14,7 @@ records:
   no finite reward has been seen);
 * the σ rule: with ``sigma_positive_only`` (the default) and the plain step one update
   shrinks σ by at most the factor 1 − α_σ (the normalised factor is at most 1), so σ stays
-  positive by the rule; the floor ``jpgpe.kernels.MIN_STD`` only ever raises σ;
+  positive by the rule; the floor ``jpgpe.updates.MIN_STD`` only ever raises σ;
 * for the ES: parents finite, step sizes within ``[min_step, max_step]``.
 
 Reward sources (``params`` do not matter to them; every update draws fresh rewards):

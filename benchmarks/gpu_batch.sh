@@ -6,7 +6,7 @@
 #                                               # every .gpu/jpgpe-<tag>.tar (git archive <sha> jpgpe)
 #   bash benchmarks/gpu_batch.sh pendulum     # MJX and analytic rollouts, byte model, unroll sweep
 #   bash benchmarks/gpu_batch.sh twin_unroll  # the twin's unroll at the batches of Figs. 7-8
-#                                               # (the TWIN_GPU_UNROLL table of jpgpe/tuning.py)
+#                                               # (the TWIN_GPU_UNROLL table of jpgpe/platforms.py)
 #   STOP_AFTER=300 bash benchmarks/gpu_batch.sh user_loop  # optimize vs bare loop vs evosax,
 #                                               # then the whole reproduction, timed
 #   bash benchmarks/gpu_batch.sh rl          # env steps/s through optimize (needs .whl-rl/)

@@ -20,7 +20,7 @@ interleaved repeats:
     python -m benchmarks.microbench all
 
 Where a variant is jpgpe's own formulation it calls jpgpe (``choose_components``, the
-strategy's ``ask`` and ``tell``, :mod:`jpgpe.kernels`); only the alternatives are written
+strategy's ``ask`` and ``tell``, :mod:`jpgpe.updates`); only the alternatives are written
 here.
 
 It prints µs per update (median and IQR) and writes JSON like every benchmark here.
@@ -121,15 +121,15 @@ def write_strategy(**kwargs):
 
 @contextlib.contextmanager
 def take_components_as(form: str):
-    """Trace with :data:`jpgpe.tuning.TAKE_COMPONENTS` set to ``form`` on every platform."""
-    from jpgpe import tuning
+    """Trace with :data:`jpgpe.platforms.TAKE_COMPONENTS` set to ``form`` on every platform."""
+    from jpgpe import platforms
 
-    saved = dict(tuning.TAKE_COMPONENTS)
-    tuning.TAKE_COMPONENTS.update(cpu=form, default=form)
+    saved = dict(platforms.TAKE_COMPONENTS)
+    platforms.TAKE_COMPONENTS.update(cpu=form, default=form)
     try:
         yield
     finally:
-        tuning.TAKE_COMPONENTS.update(saved)
+        platforms.TAKE_COMPONENTS.update(saved)
 
 
 def scatter_write(strategy):
@@ -144,26 +144,26 @@ def scatter_write(strategy):
 @functools.cache
 def _scatter_class():
     """SyS-MPGPE whose fused update writes the moving entries by a scatter (``.at[c, i].set``)
-    instead of :func:`jpgpe.kernels.fused_update`'s masked select; the step, the floors and
-    the renormalisation are :mod:`jpgpe.kernels`'. Its own class, so it compiles apart."""
+    instead of :func:`jpgpe.updates.fused_update`'s masked select; the step, the floors and
+    the renormalisation are :mod:`jpgpe.updates`'. Its own class, so it compiles apart."""
     import dataclasses
 
     import jax.numpy as jnp
 
     import jpgpe
-    from jpgpe import kernels
+    from jpgpe import updates
     from jpgpe.distributions import Mixture
 
     @dataclasses.dataclass(frozen=True, repr=False)
     class ScatterWrite(jpgpe.SysMPGPE):
         def _fused_update(self, mixture, ask, per_pair, lr, ok):
-            entries = kernels.as_groups(ask.chosen)
-            new = kernels.tree_select(ok, kernels.floor(kernels.step(entries, per_pair, lr)),
+            entries = updates.as_groups(ask.chosen)
+            new = updates.tree_select(ok, updates.floor(updates.step(entries, per_pair, lr)),
                                       entries)
             at = (ask.components[0], jnp.arange(mixture.means.shape[-1]))
             put = lambda leaf, k: leaf.at[at].set(new[k][0], unique_indices=True)  # noqa: E731
             weights = put(mixture.weights, "weights")
-            weights = jnp.where(ok, jnp.maximum(weights, kernels.MIN_WEIGHT), weights)
+            weights = jnp.where(ok, jnp.maximum(weights, updates.MIN_WEIGHT), weights)
             sums = jnp.where(ok, weights.sum(-2, keepdims=True), 1.0)
             return Mixture(weights=weights / sums, means=put(mixture.means, "means"),
                            stds=put(mixture.stds, "stds"))

@@ -25,12 +25,12 @@ medians reported. The pieces:
   tell: gradient     reward factors and the per-pair (P, n) contributions of the chosen
                      components (all the default fused tell needs before writing them)
   tell: dense scatter+apply  those contributions averaged into (K, n) arrays by (P, K, n)
-                     masks, then :func:`jpgpe.kernels.dense_update` (the α-scaled step,
+                     masks, then :func:`jpgpe.updates.dense_update` (the α-scaled step,
                      the floors, π renormalised, the finiteness guard: the path of
                      several pairs with K > 1)
-  tell: floors       :func:`jpgpe.kernels.floor` alone (σ and π floors, part of "apply")
+  tell: floors       :func:`jpgpe.updates.floor` alone (σ and π floors, part of "apply")
   tell: full         ``strategy.tell`` (non-finite policy, baseline, gradient, and with the
-                     default plain step :func:`jpgpe.kernels.fused_update`, the write of
+                     default plain step :func:`jpgpe.updates.fused_update`, the write of
                      the chosen entries)
   full step          split + ask + fitness + tell: the bare compiled step loop's update
                      (:func:`jpgpe.loop.steps.bare_loop`)
@@ -60,7 +60,7 @@ def make_pieces(s, fitness_fn, updates, runs, key):
     import jax.numpy as jnp
 
     from jpgpe import distributions as dist
-    from jpgpe import kernels
+    from jpgpe import updates
 
     n, P = s.num_params, s.num_pairs
     states, keys = common.init_states(s, key, runs)
@@ -112,7 +112,7 @@ def make_pieces(s, fitness_fn, updates, runs, key):
         """The same averaged into (K, n) arrays, applied by the dense path."""
         mask = dist.component_mask(ask.components, s.num_components)
         grads = s._average_into_components(mask, gradient(state, ask, r))
-        mixture = kernels.dense_update(state.mixture, grads, s._step_sizes(hp_of(state)),
+        mixture = updates.dense_update(state.mixture, grads, s._step_sizes(hp_of(state)),
                                        jnp.bool_(True))
         return state._replace(mixture=mixture)
 
@@ -130,7 +130,7 @@ def make_pieces(s, fitness_fn, updates, runs, key):
         "tell: dense scatter+apply": (scan_state_piece(dense_apply),
                                       (states, (ask_states, rewards))),
         "tell: floors": (scan_state_piece(lambda st, r: st._replace(mixture=dist.Mixture(
-            **kernels.floor({**kernels.as_groups(st.mixture),
+            **updates.floor({**updates.as_groups(st.mixture),
                              "means": st.mixture.means + 1e-6 * r.mean()})))),
             (states, (rewards,))),
         "tell: full": (scan_state_piece(lambda st, a, r: s.tell(st, a, r)),

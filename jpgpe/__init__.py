@@ -14,7 +14,7 @@ Every strategy is registered (:func:`register`, :func:`registered`); post-step t
 of the mixture: :mod:`jpgpe.transforms`. The loop: :func:`optimize` (``lax.scan`` over
 updates, ``vmap`` over runs), in :mod:`jpgpe.loop`.
 """
-from . import distributions, kernels, normalization, strategies, transforms, tuning
+from . import distributions, normalization, platforms, strategies, transforms, updates
 from . import loop, presets, rl, tasks
 from .checkpoint import CheckpointError
 from .distributions import Mixture
@@ -33,7 +33,7 @@ __all__ = [
     "PGPE", "MPGPE", "SysMPGPE", "ES", "MixturePGPE", "Mixture", "MixtureHyperparams",
     "MixtureState", "ESHyperparams", "ESState", "OptimizeResult", "optimize",
     "optimize_together", "Strategy", "register", "registered",
-    "CheckpointError", "distributions", "kernels", "loop", "normalization",
-    "presets", "rl", "strategies", "tasks", "transforms", "tuning", "STRATEGIES",
+    "CheckpointError", "distributions", "updates", "loop", "normalization",
+    "presets", "rl", "strategies", "tasks", "transforms", "platforms", "STRATEGIES",
 ]
 __all__ += [name for name in STRATEGIES if name not in __all__]

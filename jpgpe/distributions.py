@@ -17,7 +17,7 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
-from . import tuning
+from . import platforms
 
 Array = jax.Array
 
@@ -173,12 +173,12 @@ def _one_hot_sum(values: Array, components: Array) -> Array:
 def take_components(values: Array, components: Array) -> Array:
     """Select ``values[components[s, i], i]``: ``(K, n), (S, n) -> (S, n)``.
 
-    Two equal formulations, a gather and a one-hot masked sum; :mod:`jpgpe.tuning` picks
+    Two equal formulations, a gather and a one-hot masked sum; :mod:`jpgpe.platforms` picks
     one per platform.
     """
     values = jnp.broadcast_to(values, (values.shape[-2], components.shape[-1]))
     forms = {"gather": _gather, "one_hot": _one_hot_sum}
-    return tuning.take_components(forms, values, components)
+    return platforms.take_components(forms, values, components)
 
 
 def sample(key: Array, mixture: Mixture, num_samples: int) -> tuple[Array, Array]:

@@ -26,7 +26,7 @@ import jax
 import jax.numpy as jnp
 
 from . import normalization, validation
-from .kernels import tree_select
+from .updates import tree_select
 
 Array = jax.Array
 

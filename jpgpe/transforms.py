@@ -23,7 +23,7 @@ import jax.numpy as jnp
 
 from . import validation
 from .distributions import Mixture
-from .kernels import tree_select
+from .updates import tree_select
 from .strategy import Strategy
 
 Array = jax.Array
@@ -33,7 +33,7 @@ Array = jax.Array
 class Prune:
     """π_ik below ``threshold`` set to 0, except each parameter's heaviest component, and
     every column renormalised: a pruned component is never drawn again, its mass goes to
-    the survivors. (The next step's floor lifts it to ``kernels.MIN_WEIGHT`` before this
+    the survivors. (The next step's floor lifts it to ``updates.MIN_WEIGHT`` before this
     transform sets it to 0 again.)"""
 
     threshold: float

@@ -1,4 +1,4 @@
-"""A strategy's twin that takes ``kernels.dense_update`` on every update (tests only):
+"""A strategy's twin that takes ``updates.dense_update`` on every update (tests only):
 the reference the fused kernel is compared with."""
 import functools
 

@@ -51,9 +51,9 @@ def test_accumulation_formulations_agree_with_a_loop():
 
 def test_write_and_gather_variants_give_the_library_update():
     """microbench write: the scatter write and each gather change the program, not the maths."""
-    from jpgpe import tuning
+    from jpgpe import platforms
 
-    forms = dict(tuning.TAKE_COMPONENTS)
+    forms = dict(platforms.TAKE_COMPONENTS)
     s = common.strategy("SysMPGPE", 12, rates="standard")
     states, keys = common.init_states(s, jax.random.key(2), 3)
     want = jax.jit(common.bare_runs(s, rastrigin, 10))(states, keys)
@@ -67,7 +67,7 @@ def test_write_and_gather_variants_give_the_library_update():
         got = lowered.compile()(states, keys)
         for a, b in zip(jax.tree.leaves(got.mixture), jax.tree.leaves(want.mixture)):
             np.testing.assert_allclose(a, b, rtol=1e-5, atol=1e-6, err_msg=form)
-    assert tuning.TAKE_COMPONENTS == forms  # restored
+    assert platforms.TAKE_COMPONENTS == forms  # restored
 
 
 def test_prune_variants_differ_in_program_not_in_maths():

@@ -364,16 +364,16 @@ def test_scan_unroll_gives_identical_results(simulator):
 
 
 def test_auto_scan_unroll_asks_jpgpe_tuning():
-    """"auto" is the default and leaves the choice to jpgpe.tuning: the twin's rollout holds
+    """"auto" is the default and leaves the choice to jpgpe.platforms: the twin's rollout holds
     a per-platform choice whose CPU build is one loop of one step per iteration."""
-    from jpgpe import tuning
+    from jpgpe import platforms
 
     assert Pendulum().scan_unroll == "auto"
     w = np.zeros((4, 3), np.float32)
     # the measured choice (docs/PERFORMANCE.md, "Analytic twin on GPUs"): 16 up to 2^18
     # rollouts on accelerators, 1 on CPUs, so this batch of 4 holds a per-platform choice
-    assert tuning.scan_unroll_for("analytic", 4, "gpu") == 16
-    assert tuning.scan_unroll_for("analytic", 4, "cpu") == 1
+    assert platforms.scan_unroll_for("analytic", 4, "gpu") == 16
+    assert platforms.scan_unroll_for("analytic", 4, "cpu") == 1
     lowered = Pendulum(simulator="analytic", num_steps=7)._rollout_jit.lower(w)
     assert "stablehlo.case" in lowered.as_text()
     assert '"known_trip_count":{"n":"7"}' in lowered.compile().as_text()

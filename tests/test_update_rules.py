@@ -23,7 +23,7 @@ import jpgpe
 from dense import dense as dense_twin
 from jpgpe import normalization as norm
 from jpgpe.distributions import Mixture
-from jpgpe.kernels import MIN_STD, MIN_WEIGHT
+from jpgpe.updates import MIN_STD, MIN_WEIGHT
 from jpgpe.strategies.baseline import BaselineAsk
 from jpgpe.strategies.symmetric import SymmetricAsk
 
@@ -351,7 +351,7 @@ def test_safe_ratio_reference_maximum_and_moving_average():
 
 @pytest.mark.parametrize("dense", [False, True])
 def test_floors_and_overflow_in_the_step(dense):
-    """σ and π floors (kernels.MIN_STD, MIN_WEIGHT), renormalised π, and an overflowing
+    """σ and π floors (updates.MIN_STD, MIN_WEIGHT), renormalised π, and an overflowing
     entry keeping its old value, on the fused and the dense kernel."""
     with x64():
         s = jpgpe.SysMPGPE(2, (-1.0, 1.0), num_components=2, sigma_positive_only=False,

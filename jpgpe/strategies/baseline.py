@@ -18,7 +18,7 @@ from typing import ClassVar, NamedTuple
 import jax
 
 from .. import distributions as dist
-from .. import kernels, validation
+from .. import updates, validation
 from .. import normalization as norm
 from ..strategy import register
 from .mixture import MixturePGPE, MixtureState
@@ -69,7 +69,7 @@ class MPGPE(MixturePGPE):
         hp = state.hyperparams
         best, m, baseline = self._reward_statistics(state, rewards)
         grads = self._gradient(state.mixture, ask.samples, rewards, baseline, m, hp)
-        mixture = kernels.dense_update(state.mixture, grads, self._step_sizes(hp), ok)
+        mixture = updates.dense_update(state.mixture, grads, self._step_sizes(hp), ok)
         return self._next_state(state, mixture, rewards, baseline, best, ok)
 
     def _gradient(self, mixture, theta, rewards, baseline, m, hp) -> dict:

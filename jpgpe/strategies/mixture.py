@@ -13,7 +13,7 @@ MPGPE           K = 10      baseline samples, exact l_ik (Eq. 11) ``baseline``
 ==============  ==========  ====================================  ===============
 
 An update turns the rewards into a gradient estimate ĝ for (π, μ, σ) (the estimator's
-module) and applies it with :mod:`jpgpe.kernels`: the paper's plain step Δ = α ĝ with
+module) and applies it with :mod:`jpgpe.updates`: the paper's plain step Δ = α ĝ with
 α_π, α_μ, α_σ, then π projected back onto the simplex and σ kept positive and finite.
 Every option's evidence: ``docs/ALGORITHMS.md``.
 """
@@ -28,7 +28,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .. import distributions as dist
-from .. import kernels, validation
+from .. import updates, validation
 from .. import normalization as norm
 from ..distributions import Mixture
 from ..strategy import Strategy
@@ -219,7 +219,7 @@ class MixturePGPE(Strategy):
                      best_reward=best, num_updates=state.num_updates + 1)
         old = dict(baseline=state.baseline, best_reward=state.best_reward,
                    num_updates=state.num_updates)
-        return state._replace(mixture=mixture, **kernels.tree_select(ok, fresh, old))
+        return state._replace(mixture=mixture, **updates.tree_select(ok, fresh, old))
 
     def _spread_factor(self, factor):
         return jnp.where(factor > 0, factor, 0.0) if self.sigma_positive_only else factor

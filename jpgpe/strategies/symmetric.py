@@ -20,7 +20,7 @@ import jax
 import jax.numpy as jnp
 
 from .. import distributions as dist
-from .. import kernels, validation
+from .. import updates, validation
 from .. import normalization as norm
 from ..distributions import Mixture
 from ..strategy import register
@@ -70,8 +70,8 @@ class SysMPGPE(MixturePGPE):
 
     @property
     def fused(self) -> bool:
-        """Whether updates take :func:`jpgpe.kernels.fused_update` (see :func:`kernels.use_fused`)."""
-        return kernels.use_fused(self.num_components, self.num_pairs)
+        """Whether updates take :func:`jpgpe.updates.fused_update` (see :func:`updates.use_fused`)."""
+        return updates.use_fused(self.num_components, self.num_pairs)
 
     def sample_axes(self) -> dict[str, int]:
         return {"population": self.population_size, "pairs": self.num_pairs}
@@ -97,7 +97,7 @@ class SysMPGPE(MixturePGPE):
             mixture = self._fused_update(state.mixture, ask, per_pair, lr, ok)
         else:
             mask = dist.component_mask(ask.components, self.num_components)
-            mixture = kernels.dense_update(
+            mixture = updates.dense_update(
                 state.mixture, self._average_into_components(mask, per_pair), lr, ok)
         return self._next_state(state, mixture, rewards, baseline, best, ok)
 
@@ -125,11 +125,11 @@ class SysMPGPE(MixturePGPE):
                 for k, v in per_pair.items()}
 
     def _fused_update(self, mixture, ask: SymmetricAsk, per_pair: dict, lr, ok):
-        """:func:`jpgpe.kernels.fused_update` on the one entry per parameter that moves."""
+        """:func:`jpgpe.updates.fused_update` on the one entry per parameter that moves."""
         if self.num_components == 1:  # every pair moves the one component
-            entries, mask = kernels.as_groups(mixture), None
+            entries, mask = updates.as_groups(mixture), None
             grads = self._average_into_components(None, per_pair)
         else:  # one pair
-            entries, grads = kernels.as_groups(ask.chosen), per_pair
+            entries, grads = updates.as_groups(ask.chosen), per_pair
             mask = dist.component_mask(ask.components, self.num_components)[0]
-        return kernels.fused_update(mixture, entries, grads, mask, lr, ok)
+        return updates.fused_update(mixture, entries, grads, mask, lr, ok)

@@ -15,7 +15,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jpgpe import tuning
+from jpgpe import platforms
 from jpgpe.tasks.pendulum.env import PendulumEnv
 from jpgpe.tasks.pendulum.physics import (DEFAULT_DAMPING, DEFAULT_DT, DEFAULT_NUM_STEPS,
                                           DEFAULT_TORQUE_RATIO, NUM_PARAMS,
@@ -39,7 +39,7 @@ class Pendulum:
         :mod:`~.policy`.
       scan_unroll: time steps per iteration of the scan's loop (``lax.scan(unroll=...)``):
         the same results for every value, a speed knob only. ``"auto"`` (default) leaves
-        the choice, per platform and batch, to :func:`jpgpe.tuning.scan_unroll`.
+        the choice, per platform and batch, to :func:`jpgpe.platforms.scan_unroll`.
 
     Attributes ``env`` (the :class:`~.env.PendulumEnv`) and ``policy`` (the controller,
     ``(params, obs) -> action``) are the two halves a rollout combines.
@@ -134,9 +134,9 @@ class Pendulum:
         return jnp.asarray(params, self.dtype)
 
     def _unrolled(self, fn, batch: int, *args):
-        """``fn(unroll, *args)`` with this task's ``scan_unroll``, ``"auto"`` by jpgpe.tuning."""
+        """``fn(unroll, *args)`` with this task's ``scan_unroll``, ``"auto"`` by jpgpe.platforms."""
         if self.scan_unroll == "auto":
-            return tuning.scan_unroll(fn, self.simulator, batch, *args)
+            return platforms.scan_unroll(fn, self.simulator, batch, *args)
         return fn(self.scan_unroll, *args)
 
     def _returns(self, unroll: int, params_batch):

@@ -1,4 +1,4 @@
-"""The two ways of applying a PGPE-family update (jpgpe.kernels) give the same mixture.
+"""The two ways of applying a PGPE-family update (jpgpe.updates) give the same mixture.
 
 The fused kernel runs when one component per parameter moves; the dense twin of
 ``tests/dense.py`` takes the same step through the dense path. Over every configuration of
@@ -14,7 +14,7 @@ import pytest
 
 import jpgpe
 from dense import dense
-from jpgpe import kernels
+from jpgpe import updates
 
 N = 5
 
@@ -78,8 +78,8 @@ def test_fused_is_chosen_by_what_the_update_needs():
     assert jpgpe.PGPE(3, num_pairs=8).fused
     assert not jpgpe.SysMPGPE(3, num_pairs=2).fused  # two pairs may move two components
     assert not hasattr(jpgpe.MPGPE(3), "fused")  # baseline samples move every component
-    assert kernels.use_fused(1, 5) and kernels.use_fused(3, 1)
-    assert not kernels.use_fused(2, 2)
+    assert updates.use_fused(1, 5) and updates.use_fused(3, 1)
+    assert not updates.use_fused(2, 2)
 
 
 def test_fused_update_writes_only_the_moving_entries():
@@ -90,13 +90,13 @@ def test_fused_update_writes_only_the_moving_entries():
                "stds": jnp.ones((1, 2))}
     grads = {"weights": jnp.ones((1, 2)), "means": jnp.ones((1, 2)), "stds": -jnp.ones((1, 2))}
     lr = {"weights": 0.5, "means": 2.0, "stds": 10.0}
-    new = kernels.fused_update(mix, entries, grads, mask, lr, jnp.asarray(True))
+    new = updates.fused_update(mix, entries, grads, mask, lr, jnp.asarray(True))
     np.testing.assert_allclose(new.means, [[2.0, 1.0], [2.0, 3.0], [4.0, 7.0]])
-    floored = kernels.MIN_STD
+    floored = updates.MIN_STD
     np.testing.assert_allclose(new.stds, [[floored, 1.0], [1.0, 1.0], [1.0, floored]])
     w = np.asarray(new.weights)
     np.testing.assert_allclose(w.sum(0), 1.0, rtol=1e-6)
     np.testing.assert_allclose(w[0, 0] / w[1, 0], (1 / 3 + 0.5) / (1 / 3), rtol=1e-6)
-    same = kernels.fused_update(mix, entries, grads, mask, lr, jnp.asarray(False))
+    same = updates.fused_update(mix, entries, grads, mask, lr, jnp.asarray(False))
     for x, y in zip(same, mix):
         np.testing.assert_array_equal(x, y)

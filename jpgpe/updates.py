@@ -12,7 +12,7 @@ Both take the paper's plain step, Δ = α ĝ with α_μ, α_σ, α_π (Eq. 12, 1
   (symmetric sampling with one pair, or K = 1). The step and the floors run on those
   ``(1, n)`` entries only, which are then written into the ``(K, n)`` mixture; π is
   renormalised over every column. It gives the same mixture as :func:`dense_update`
-  (``tests/test_kernels.py``).
+  (``tests/test_updates.py``).
 
 :func:`use_fused` says which one an update takes. Both share :func:`step` and
 :func:`floor`, so each rule is written once.

@@ -1,4 +1,4 @@
-"""Tests of jpgpe.tuning's scan unroll: every unroll it can choose gives the results of unroll
+"""Tests of jpgpe.platforms's scan unroll: every unroll it can choose gives the results of unroll
 1, and a program traced once holds both choices but compiles to one of them per platform."""
 
 import re
@@ -7,7 +7,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jpgpe import tuning
+from jpgpe import platforms
 
 BATCHES = [1, 20, 2000, 20000, 2**18, 2**18 + 1, 2**20, 2**24]
 STEPS = 40  # a multiple of no unroll in the table but 4, and shorter than none of them
@@ -28,16 +28,16 @@ def _damped_scan(unroll, x):
 def test_unrolls_are_positive_and_fall_with_the_batch():
     for b in BATCHES:
         for simulator in ("analytic", "mjx"):
-            assert tuning.scan_unroll_for(simulator, b, "cpu") == 1
-        assert tuning.scan_unroll_for("mjx", b, "gpu") == 1
-    gpu = [tuning.scan_unroll_for("analytic", b, "gpu") for b in BATCHES]
+            assert platforms.scan_unroll_for(simulator, b, "cpu") == 1
+        assert platforms.scan_unroll_for("mjx", b, "gpu") == 1
+    gpu = [platforms.scan_unroll_for("analytic", b, "gpu") for b in BATCHES]
     # the measured choice (docs/PERFORMANCE.md, "Analytic twin on GPUs"), written out here
-    # rather than read from tuning.TWIN_GPU_UNROLL: 16 up to 2^18 rollouts, then 4
+    # rather than read from platforms.TWIN_GPU_UNROLL: 16 up to 2^18 rollouts, then 4
     assert gpu == [16, 16, 16, 16, 16, 4, 4, 4]
 
 
 def _all_unrolls():
-    return sorted({tuning.scan_unroll_for(s, b, p) for s in ("analytic", "mjx")
+    return sorted({platforms.scan_unroll_for(s, b, p) for s in ("analytic", "mjx")
                    for b in BATCHES for p in ("cpu", "gpu")})
 
 
@@ -55,7 +55,7 @@ def test_pendulum_twin_does_not_depend_on_the_unroll():
     """Every unroll the table picks for the twin gives the returns and angles of unroll 1."""
     from jpgpe.tasks.pendulum import Pendulum
 
-    unrolls = sorted({tuning.scan_unroll_for("analytic", b, p) for b in BATCHES
+    unrolls = sorted({platforms.scan_unroll_for("analytic", b, p) for b in BATCHES
                       for p in ("cpu", "gpu")})
     w = np.random.default_rng(3).uniform(-20, 20, (6, 3))
     base = Pendulum(simulator="analytic", num_steps=123, scan_unroll=1)
@@ -69,8 +69,8 @@ def test_pendulum_twin_does_not_depend_on_the_unroll():
 def test_platform_choice_is_traced_twice_and_compiled_once():
     """Where CPU and GPU differ the lowered program holds both; the CPU build keeps one."""
     batch = 4
-    assert tuning.scan_unroll_for("analytic", batch, "cpu") == 1
-    assert tuning.scan_unroll_for("analytic", batch, "gpu") > 1
+    assert platforms.scan_unroll_for("analytic", batch, "cpu") == 1
+    assert platforms.scan_unroll_for("analytic", batch, "gpu") > 1
     traced = []
 
     def fn(unroll, x):
@@ -78,8 +78,8 @@ def test_platform_choice_is_traced_twice_and_compiled_once():
         return _damped_scan(unroll, x)[0]
 
     x = jnp.linspace(-1.0, 1.0, batch)
-    lowered = jax.jit(lambda x: tuning.scan_unroll(fn, "analytic", batch, x)).lower(x)
-    assert sorted(traced) == [1, tuning.scan_unroll_for("analytic", batch, "gpu")]
+    lowered = jax.jit(lambda x: platforms.scan_unroll(fn, "analytic", batch, x)).lower(x)
+    assert sorted(traced) == [1, platforms.scan_unroll_for("analytic", batch, "gpu")]
     assert "stablehlo.case" in lowered.as_text()
     compiled = lowered.compile()
     text = compiled.as_text()
@@ -95,6 +95,6 @@ def test_no_platform_choice_where_platforms_agree():
         traced.append(unroll)
         return _damped_scan(unroll, x)[0]
 
-    lowered = jax.jit(lambda x: tuning.scan_unroll(fn, "mjx", 4, x)).lower(jnp.zeros(4))
+    lowered = jax.jit(lambda x: platforms.scan_unroll(fn, "mjx", 4, x)).lower(jnp.zeros(4))
     assert traced == [1]
     assert "stablehlo.case" not in lowered.as_text()
