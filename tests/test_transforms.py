@@ -23,7 +23,7 @@ from jpgpe.distributions import Mixture
 from jpgpe.loop import driver
 from jpgpe.loop.programs import programs
 
-from tests.test_kernels import both_paths
+from tests.test_updates import both_paths
 from tests.test_loop_accounting import Stop, crash_after_first_checkpoint
 
 #: the update paths a chain must follow: fused (one pair), dense (three pairs), baseline
