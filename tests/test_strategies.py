@@ -47,6 +47,27 @@ def test_register_refuses_what_is_not_a_strategy_and_name_clashes():
     assert jpgpe.registered()["PGPE"].cls is jpgpe.PGPE
 
 
+def test_register_records_the_class_its_names_and_examples():
+    from jpgpe import strategy as protocol
+    made = [type(name, (jpgpe.SysMPGPE,), {}) for name in ("TmpNamed", "TmpPlain")]
+    try:
+        jpgpe.register(label="tmp label", slug="tmp_slug",
+                       examples={"": {"num_pairs": 2}, "big": {"num_pairs": 5}})(made[0])
+        jpgpe.register()(made[1])
+        named, plain = (jpgpe.registered()[c.__name__] for c in made)
+        assert named.cls is made[0] and named.name == "TmpNamed"
+        assert (named.label, named.slug) == ("tmp label", "tmp_slug")
+        assert {k: dict(v) for k, v in named.examples.items()} == {
+            "": {"num_pairs": 2}, "big": {"num_pairs": 5}}
+        assert plain.cls is made[1] and (plain.label, plain.slug) == ("TmpPlain", "tmpplain")
+        assert {k: dict(v) for k, v in plain.examples.items()} == {"": {}}
+        assert jpgpe.register()(made[1]) is made[1]  # the same class again: no clash
+    finally:
+        for c in made:
+            protocol._REGISTRY.pop(c.__name__, None)
+    assert "TmpNamed" not in jpgpe.registered()
+
+
 def test_a_strategy_missing_a_verb_cannot_be_built():
     class NoCenter(jpgpe.Strategy):
         population_size = 2
