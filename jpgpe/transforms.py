@@ -121,14 +121,13 @@ class Transformed(Strategy):
     def ask_state_axes(self, ask_state):
         return self.inner.ask_state_axes(ask_state)
 
-    def tell(self, state, ask_state, rewards):
+    def _guarded_tell(self, state, ask_state, rewards, ok):
         """The inner update, then each transform on the new mixture (where a reward was
         finite; otherwise the state stays, as in every ``tell``)."""
-        new = self.inner.tell(state, ask_state, rewards)
+        new = self.inner._guarded_tell(state, ask_state, rewards, ok)
         mixture = new.mixture
         for t in self.transforms:
             mixture = t.apply(mixture, self.inner)
-        ok = jnp.any(jnp.isfinite(jnp.asarray(rewards)))
         return new._replace(mixture=tree_select(ok, mixture, new.mixture))
 
     def __getattr__(self, name):
