@@ -23,10 +23,10 @@ NAME = "compile"
 def lowered_segments(count: int, dim: int, runs: int, offset: int) -> list:
     """``count`` lowered segment programs of distinct configurations (not compiled)."""
     import jax
-    import jax.numpy as jnp
+    import numpy as np
 
     import jpgpe
-    from jpgpe.loop import checks, programs, results
+    from jpgpe.loop import checks, programs
     from jpgpe.loop.optimize import first_carry
     from jpgpe.tasks.rastrigin import rastrigin
 
@@ -38,9 +38,9 @@ def lowered_segments(count: int, dim: int, runs: int, offset: int) -> list:
         strategy = makers[i % len(makers)](n)
         progs = programs.build(strategy, rastrigin, 1.0, None, runs, 1)
         hp = checks.per_run_hyperparams(strategy, None, runs)
-        carry = first_carry(progs, strategy, jax.random.key(0), runs, hp, jnp.float32, None, 1.0)
-        curves = results.empty_curves(runs, 200, jnp.float32)
-        out.append(progs.segment.lower(10, carry, curves, 0, 5))
+        carry, curves = first_carry(progs, strategy, jax.random.key(0), runs, hp, 200, None, 1.0)
+        out.append(progs.segment.lower(10, False, 10, carry, curves, np.int32(0),
+                                       np.full(10, 10, np.int32)))
     return out
 
 

@@ -73,7 +73,7 @@ def compiled_loop(loop: str, s, fitness, updates: int, runs: int, key):
     if loop == "scan":
         return common.bare_runs(s, fitness, updates), (states, keys)
     carry = steps.init_carry(states, keys, s.num_params, s.dtype or jnp.result_type(float))
-    chunk = jax.vmap(steps.make_chunk(s, fitness, 1.0), in_axes=(0, None))
+    chunk = jax.vmap(steps.make_chunk(s, fitness, 1.0, base=updates), in_axes=(0, None))
     return (lambda c: chunk(c, updates)), (carry,)
 
 

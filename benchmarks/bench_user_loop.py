@@ -13,6 +13,9 @@ one process, with the repeats of all variants interleaved:
   (``jit(...).lower().compile()``), timed per call: ask, fitness, tell and nothing else.
 * ``evosax``: evosax's PGPE (population 2) in the same bare ``lax.scan`` + ``vmap``, if
   evosax is installed (``pip install -e ".[compare]"``).
+* ``optimize (base <sha>)``, with ``--base COMMIT`` (or a ``jpgpe-<sha>.tar`` of ``git
+  archive <sha> jpgpe``): that version's own ``optimize``, called the same way, in the same
+  process (:func:`benchmarks.compare_versions.import_commit`): did a change to the loop pay?
 
 Reported: median seconds per call, evaluations/s, and the per-repeat ratios
 ``optimize / bare`` and ``jpgpe / evosax`` (medians of paired ratios).
@@ -27,18 +30,20 @@ import time
 from experiments import paper
 from tools import reporting
 
-from benchmarks import common
+from benchmarks import common, compare_versions
 
 FIG2 = paper.FIGURES["fig2"]
 NAMES = ("PGPE", "SysMPGPE")
 
 
-def _optimize_call(strategy, fitness, key, evals, runs, progress):
+def _optimize_call(strategy, fitness, key, evals, runs, progress, lib=None):
     import jpgpe
 
+    lib = lib or jpgpe
+
     def call():
-        return jpgpe.optimize(strategy, fitness, key, num_evaluations=evals, num_runs=runs,
-                              progress=progress).best_reward
+        return lib.optimize(strategy, fitness, key, num_evaluations=evals, num_runs=runs,
+                            progress=progress).best_reward
 
     return call
 
@@ -59,6 +64,11 @@ def variants(args, evals):
             loop = "optimize" if progress else "optimize(progress=False)"
             out[f"{name}/{loop}"] = (_optimize_call(s, rastrigin, key, evals, args.runs, progress),
                                      {**info, "loop": loop})
+        if args.base_lib is not None:
+            lib, sha = args.base_lib
+            old = compare_versions.make(lib, name, args.dim)
+            out[f"{name}/base"] = (_optimize_call(old, rastrigin, key, evals, args.runs, True, lib),
+                                   {**info, "loop": f"optimize (base {sha})"})
         call, compile_s = common.compiled_runs(s, rastrigin, updates, args.runs, key)
         out[f"{name}/bare"] = (call, {**info, "loop": "bare", "compile_s": compile_s})
     if args.evosax:
@@ -99,6 +109,9 @@ def measure(args, evals) -> tuple[list[dict], dict]:
             if f"{name}/{loop}" in timed:
                 ratios[f"E={evals} {name}: {loop} / bare"] = common.paired_ratio(
                     bare, timed[f"{name}/{loop}"]["all_s"])
+        if f"{name}/base" in timed:
+            ratios[f"E={evals} {name}: optimize / base optimize"] = common.paired_ratio(
+                timed[f"{name}/base"]["all_s"], timed[f"{name}/optimize"]["all_s"])
         if args.evosax:
             ratios[f"E={evals} {name} optimize / evosax bare"] = common.paired_ratio(
                 timed["evosax PGPE/bare"]["all_s"], timed[f"{name}/optimize"]["all_s"])
@@ -112,7 +125,10 @@ def main(argv=None):
     p.add_argument("--dim", type=int, default=FIG2.num_params)
     p.add_argument("--strategies", default=",".join(NAMES))
     p.add_argument("--no-progress-too", action="store_true", help="also time progress=False")
+    p.add_argument("--base", default=None,
+                   help="also time this commit's optimize (a sha, or a jpgpe-<sha>.tar)")
     args = p.parse_args(argv)
+    args.base_lib = compare_versions.import_commit(args.base) if args.base else None
     budgets = [int(float(x)) for x in (args.evals or ("2000" if args.quick else "20000,200000")).split(",")]
     args.repeats = args.repeats or (2 if args.quick else 5)
     try:
@@ -135,6 +151,7 @@ def main(argv=None):
         print(f"  {k:48s} {r['median']:.3f}  [{r['q1']:.3f}, {r['q3']:.3f}]")
     path = common.write_json("user_loop", {
         "config": {"num_params": args.dim, "num_runs": args.runs, "budgets": budgets,
+                   "base": args.base_lib[1] if args.base_lib else None,
                    "repeats": args.repeats, "quick": args.quick, "evosax": args.evosax},
         "rows": rows, "ratios": ratios}, args.out)
     print(f"wrote {path}")

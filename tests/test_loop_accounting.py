@@ -35,12 +35,12 @@ def crash_after_first_checkpoint(monkeypatch, path):
     ``path`` (an interrupted run); returns the real ``driver.run_segments``."""
     real = driver.run_segments
 
-    def run_segments(segment, carry, curves, schedule, done, boundary, on_done):
+    def run_segments(segment, carry, curves, lengths, size, done, on_done):
         def report(seg):
             on_done(seg)
             if os.path.exists(path):
                 raise Stop
-        return real(segment, carry, curves, schedule, done, boundary, report)
+        return real(segment, carry, curves, lengths, size, done, report)
 
     monkeypatch.setattr(driver, "run_segments", run_segments)
     return real
@@ -87,8 +87,8 @@ def test_curves_best_and_counts_equal_the_record_of_every_evaluation(maximize):
     fit = Recorder(nan_above=1.0, scale=sign)  # minimising |x - 0.5|²: the same search
     res = jpgpe.optimize(s, fit, jax.random.key(3), num_evaluations=4 * 30 + 3, num_runs=1,
                          num_log_points=4, maximize=maximize, progress=False)
-    # 30 updates in chunks of ceil(30/4) = 8: 8, 8, 8, 6
-    np.testing.assert_array_equal(res.evaluations, [32, 64, 96, 120])
+    # 30 updates in 4 chunks of 7 or 8 (one compiled program): 7, 8, 7, 8
+    np.testing.assert_array_equal(res.evaluations, [28, 60, 88, 120])
     updates = fit.batches(4)
     assert list(updates) == list(range(30))
     values = sign * np.stack([v for _, v in updates.values()])  # rewards, (30, 4)
@@ -96,7 +96,7 @@ def test_curves_best_and_counts_equal_the_record_of_every_evaluation(maximize):
     finite = np.isfinite(values)
     assert 0 < (~finite).sum() < finite.sum()  # the record has NaNs to count and to skip
     assert int(res.num_nonfinite[0]) == (~finite).sum()
-    ends = [8, 16, 24, 30]
+    ends = [7, 15, 22, 30]
     ranked = np.where(finite, values, -np.inf)
     best_so_far = [ranked[:e].max() for e in ends]
     np.testing.assert_allclose(res.best_so_far[0], sign * np.array(best_so_far), rtol=1e-6)
@@ -133,8 +133,8 @@ def test_one_nonfinite_row_per_update_counts_one_per_update(bad):
 
 
 def test_a_resumed_run_evaluates_only_the_updates_after_its_checkpoint(tmp_path, monkeypatch):
-    """Interrupted right after its first checkpoint (2 of 4 chunks, 16 of 30 updates), a
-    resumed run evaluates updates 16..29 and nothing before, runs chunks 2 and 3 once each,
+    """Interrupted right after its first checkpoint (2 of 4 chunks, 15 of 30 updates), a
+    resumed run evaluates updates 15..29 and nothing before, runs chunks 2 and 3 once each,
     and ends where an uninterrupted run ends."""
     s = jpgpe.SysMPGPE(3, BOX, num_components=3, num_pairs=2)
     path = os.path.join(tmp_path, "c.npz")
@@ -150,9 +150,9 @@ def test_a_resumed_run_evaluates_only_the_updates_after_its_checkpoint(tmp_path,
     chunks = []
 
     def counting(segment, *args):
-        def counted(length, carry, curves, start, stop):
-            chunks.extend(range(start, stop))
-            return segment(length, carry, curves, start, stop)
+        def counted(carry, curves, start, lengths):
+            chunks.extend(range(int(start), int(start) + len(lengths)))
+            return segment(carry, curves, start, lengths)
         return real(counted, *args)
 
     monkeypatch.setattr(driver, "run_segments", counting)
@@ -161,7 +161,7 @@ def test_a_resumed_run_evaluates_only_the_updates_after_its_checkpoint(tmp_path,
     assert chunks == [2, 3]
     # every update after the checkpoint once per run, none before it
     counts = [c for c, p, _ in again.log if p.shape[0] == 4]
-    assert sorted(counts) == sorted(list(range(16, 30)) * 2)
+    assert sorted(counts) == sorted(list(range(15, 30)) * 2)
     for field in ("best_so_far", "mean_reward", "center_reward", "best_params", "num_nonfinite"):
         np.testing.assert_array_equal(getattr(resumed, field), getattr(full, field), err_msg=field)
     for a, b in zip(jax.tree.leaves(resumed.final_state), jax.tree.leaves(full.final_state)):
@@ -224,8 +224,8 @@ def test_the_progress_bar_counts_evaluations_per_run_and_shows_the_best(monkeypa
     bar, = FakeBar.made
     assert (bar.total, bar.initial) == (120, 0) and bar.kw["unit"] == "eval"
     assert sum(bar.updates) == 120 and all(n > 0 for n in bar.updates)
-    # every update ends at a chunk boundary: 32, 64, 96 or 120 evaluations
-    assert set(np.cumsum(bar.updates)) <= {32, 64, 96, 120}
+    # every update ends at a chunk boundary: 28, 60, 88 or 120 evaluations
+    assert set(np.cumsum(bar.updates)) <= {28, 60, 88, 120}
     (last, refresh) = bar.postfix[-1]
     assert refresh is False and last == {"best": f"{res.best_reward.min():.6g}"}
     assert float(last["best"]) > 0  # in fitness units, not the negated rewards

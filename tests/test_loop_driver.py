@@ -11,29 +11,29 @@ import pytest
 from hypothesis import given, settings, strategies as st
 
 import jpgpe
-from jpgpe.loop import driver, programs
+from jpgpe.loop import checks, driver, programs
 from jpgpe.tasks.rastrigin import rastrigin
 
 BOX = (-5.12, 5.12)
 
 
-def _fake_run(schedule, done=0, boundary=None, size_of=None):
+def _fake_run(lengths, size, done=0):
     """run_segments with a Python segment function; returns the event log."""
     events = []
 
-    def segment(length, carry, curves, start, stop):
-        assert all(schedule[i] == length for i in range(start, stop))
-        events.append(("dispatch", start, stop))
+    def segment(carry, curves, start, seg_lengths):
+        assert len(seg_lengths) == size
+        np.testing.assert_array_equal(seg_lengths, lengths[start:start + size])
+        events.append(("dispatch", int(start), int(start) + size))
         return types.SimpleNamespace(best_reward=np.zeros(1)), curves
 
-    boundary = boundary or (lambda start: len(schedule))
-    driver.run_segments(segment, None, None, schedule, done, boundary,
+    driver.run_segments(segment, None, None, np.asarray(lengths), size, done,
                         lambda seg: events.append(("done", seg.start, seg.stop)))
     return events
 
 
 def test_next_segment_is_dispatched_before_the_host_waits_for_the_last():
-    events = _fake_run([3] * 12 + [1])
+    events = _fake_run([3] * 12, 2)
     kinds = [e[0] for e in events]
     assert kinds[:2] == ["dispatch", "dispatch"]  # one segment always queued ahead
     for i, e in enumerate(events):
@@ -42,35 +42,40 @@ def test_next_segment_is_dispatched_before_the_host_waits_for_the_last():
             assert any(d[0] == "dispatch" and d[1] == e[2] for d in events[:i])
     done = [e[1:] for e in events if e[0] == "done"]
     covered = [i for a, b in done for i in range(a, b)]
-    assert covered == list(range(13))  # every chunk once, in order
+    assert covered == list(range(12))  # every chunk once, in order
 
 
-@settings(max_examples=60, deadline=None)
-@given(full=st.integers(1, 40), rest=st.booleans(), every=st.integers(1, 9),
-       done=st.integers(0, 40))
-def test_segments_end_at_checkpoints_and_at_the_chunk_length_change(full, rest, every, done):
-    schedule = [5] * full + ([2] if rest else [])
-    done = min(done, len(schedule) - 1)
-    boundary = lambda start: min((start // every + 1) * every, len(schedule))  # noqa: E731
-    events = _fake_run(schedule, done, boundary)
-    stops = [e[2] for e in events if e[0] == "done"]
-    starts = [e[1] for e in events if e[0] == "done"]
-    assert starts[0] == done and stops[-1] == len(schedule)
-    checkpoints = {c for c in range(done + 1, len(schedule) + 1) if c % every == 0}
-    assert checkpoints <= set(stops)  # every checkpoint is handed to the host
-    if rest:
-        assert len(schedule) - 1 in starts  # the shorter last chunk is a segment of its own
+@settings(max_examples=80, deadline=None)
+@given(chunks=st.integers(1, 400), every=st.one_of(st.none(), st.integers(1, 30)),
+       done=st.integers(0, 400))
+def test_segments_are_equal_and_end_at_every_checkpoint(chunks, every, done):
+    size = driver.segment_size(chunks, every)
+    assert chunks % size == 0 and (every is None or every % size == 0)
+    assert size <= max(1, chunks // driver.SEGMENTS)
+    if every is None and chunks % driver.SEGMENTS == 0:
+        assert size == chunks // driver.SEGMENTS  # as few segments as the cap allows
+    stops = {e[2] for e in _fake_run([2] * chunks, size) if e[0] == "done"}
+    checkpoints = {c for c in range(1, chunks + 1) if every and c % every == 0} | {chunks}
+    assert checkpoints <= stops  # every checkpoint is handed to the host
+    done = (min(done, chunks - 1) // size) * size
+    starts = [e[1] for e in _fake_run([2] * chunks, size, done) if e[0] == "done"]
+    assert starts == list(range(done, chunks, size))
 
 
-def test_segment_size_grows_at_most_twofold_toward_the_target():
-    assert driver.next_size(4, 4, 1e-6) == 8
-    assert driver.next_size(4, 4, 100.0) == 1
-    target = driver.TARGET_SECONDS
-    assert driver.next_size(100, 50, target / 2) == 100  # 100 chunks take about the target
+def test_a_resume_inside_a_segment_is_refused():
+    with pytest.raises(ValueError, match="cannot start at chunk 3"):
+        _fake_run([1] * 8, 2, done=3)
 
 
-@pytest.mark.parametrize("target", [1e-9, 1e9])
-def test_how_chunks_are_grouped_changes_no_result(monkeypatch, target):
+@pytest.mark.parametrize("updates,points", [(30, 4), (61, 9), (500, 200), (7, 7), (3, 10)])
+def test_the_schedule_logs_the_promised_points_in_chunks_of_two_lengths(updates, points):
+    lengths = checks.schedule(updates, points)
+    assert len(lengths) == min(updates, points) and lengths.sum() == updates
+    assert lengths.max() - lengths.min() <= 1 and lengths.min() == updates // len(lengths)
+
+
+@pytest.mark.parametrize("segments", [1, 10**6])
+def test_how_chunks_are_grouped_changes_no_result(monkeypatch, segments):
     s = jpgpe.SysMPGPE(10, BOX, num_pairs=2)
     kw = dict(num_evaluations=4 * 61, num_runs=3, num_log_points=9, progress=False)
     ref = jpgpe.optimize(s, rastrigin, jax.random.key(4), **kw)
@@ -78,17 +83,28 @@ def test_how_chunks_are_grouped_changes_no_result(monkeypatch, target):
     real = driver.run_segments
 
     def spy(segment, *args):
-        def counted(length, carry, curves, start, stop):
-            seen.append((start, stop))
-            return segment(length, carry, curves, start, stop)
+        def counted(carry, curves, start, lengths):
+            seen.append(int(start))
+            return segment(carry, curves, start, lengths)
         return real(counted, *args)
 
-    monkeypatch.setattr(driver, "TARGET_SECONDS", target)
+    monkeypatch.setattr(driver, "SEGMENTS", segments)
     monkeypatch.setattr(driver, "run_segments", spy)
     other = jpgpe.optimize(s, rastrigin, jax.random.key(4), **kw)
-    assert (len(seen) == 9) if target < 1 else (len(seen) < 9)  # grouped differently
+    assert seen == ([0] if segments == 1 else list(range(9)))  # grouped differently
     for field in ("best_reward", "best_params", "mean_reward", "center_reward", "best_so_far"):
         np.testing.assert_array_equal(getattr(ref, field), getattr(other, field))
+
+
+def test_one_call_compiles_one_segment_program_for_chunks_of_two_lengths():
+    s = jpgpe.PGPE(6, BOX)
+    progs = programs.programs(s, rastrigin, 1.0, None, 2, 1)
+    before = progs.segment._cache_size()
+    res = jpgpe.optimize(s, rastrigin, jax.random.key(0), num_evaluations=2 * 500, num_runs=2,
+                         num_log_points=200, progress=False)
+    assert len(res.evaluations) == 200 and res.evaluations[-1] == 1000
+    assert sorted(set(np.diff(res.evaluations, prepend=0))) == [4, 6]  # 2 and 3 updates
+    assert progs.segment._cache_size() == before + 1
 
 
 def test_a_second_call_compiles_nothing_and_a_new_fitness_compiles_afresh():

@@ -94,7 +94,7 @@ def test_a_stateful_run_resumes_with_its_state(tmp_path, monkeypatch):
     monkeypatch.setattr(driver, "run_segments", real)
     starts = []
     monkeypatch.setattr(driver, "run_segments",
-                        lambda *a: starts.append(a[4]) or real(*a))
+                        lambda *a: starts.append(a[5]) or real(*a))
     resumed = jpgpe.optimize(s, Counter(), jax.random.key(2), resume=True, **kw)
     assert starts == [2]  # continued after the 2 checkpointed chunks, not from the start
     np.testing.assert_array_equal(resumed.final_fitness_state, full.final_fitness_state)

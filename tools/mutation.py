@@ -14,7 +14,8 @@ strategies, distributions, normalisation, kernels, the loop and the checkpoints,
 the fast test files that exercise them. mutmut runs, for each mutant, only the tests that
 called the mutated function while it collected its statistics, fastest first, stopping at
 the first failure (``-x``), one process per mutant forked from a server that has imported
-pytest, JAX and jpgpe but compiled nothing.
+pytest only (a fork of a process with JAX's threads can deadlock), so each mutant's
+process collects its tests and imports JAX itself.
 
 This script adds three things around ``mutmut run``:
 

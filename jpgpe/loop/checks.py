@@ -1,7 +1,6 @@
 """Eager checks of ``optimize``'s arguments, before anything is traced or run."""
 from __future__ import annotations
 
-import math
 from typing import Callable
 
 import jax
@@ -50,12 +49,13 @@ def per_run_hyperparams(strategy: Strategy, hyperparams, num_runs: int):
     return type(hyperparams)(*out)
 
 
-def schedule(num_updates: int, num_log_points: int) -> list[int]:
-    """Updates per logged chunk: at most two distinct lengths (two compilations)."""
+def schedule(num_updates: int, num_log_points: int) -> np.ndarray:
+    """Updates per logged chunk: ``min(num_log_points, num_updates)`` chunks of ``c`` or
+    ``c + 1`` updates (``c = num_updates // chunks``), the longer ones spread evenly, so
+    that one compiled chunk serves them all."""
     points = min(num_log_points, num_updates)
-    length = math.ceil(num_updates / points)
-    full, rest = divmod(num_updates, length)
-    return [length] * full + ([rest] if rest else [])
+    edges = np.arange(points + 1, dtype=np.int64) * num_updates // points
+    return np.diff(edges)
 
 
 def with_known_optimum(strategy: Strategy, hyperparams, known_optimum, sign: float):

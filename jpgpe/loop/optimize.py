@@ -1,15 +1,16 @@
 """``optimize``: independent runs of a strategy on a fitness function, logged and resumable.
 
 Updates run in chunks, one per log point: a chunk is a ``lax.scan`` over updates of all
-runs at once (``vmap``, :mod:`jpgpe.loop.steps`) that ends by writing its point of the
-curves on the device. Chunks run in compiled segments dispatched ahead of the device
-(:mod:`jpgpe.loop.driver`); after each segment the host advances the progress bar and,
-when asked, writes a checkpoint. The compiled programs are reused by later calls with the
+runs at once (``vmap``, :mod:`jpgpe.loop.steps`) whose point of the curves is written on
+the device. Chunks run in equal compiled segments dispatched ahead of the device
+(:mod:`jpgpe.loop.driver`), one program per call; after each segment the host advances
+the progress bar and, when asked, writes a checkpoint. The compiled programs are reused by later calls with the
 same configuration (:mod:`jpgpe.loop.programs`). Memory does not grow with the number of
 updates: only the logged points are kept.
 """
 from __future__ import annotations
 
+import functools
 import os
 from typing import Callable
 
@@ -45,7 +46,8 @@ def optimize(strategy, fitness_fn: Callable[[Array], Array], key, *, num_evaluat
         it (the strategy then maximises −fitness; results stay in fitness units).
       hyperparams: the strategy's hyperparameter NamedTuple; each leaf a scalar or a
         ``(num_runs,)`` array of per-run values (a meta-parameter sweep in one call).
-      num_log_points: curve points to log (and chunks to run).
+      num_log_points: curve points to log (and chunks to run): ``min(num_log_points,
+        updates)`` chunks of equal length (within one update).
       progress: show a progress bar.
       checkpoint_path: write an atomic checkpoint here every ``checkpoint_every`` chunks
         and at the end.
@@ -114,9 +116,9 @@ def optimize(strategy, fitness_fn: Callable[[Array], Array], key, *, num_evaluat
         fitness.check(progs.fitness, strategy.population_size, strategy.num_params, dtype)
         progs.checked.append(True)
 
-    carry = first_carry(progs, strategy, key, num_runs, hp, dtype, warm_start, sign)
-    curves = results.empty_curves(num_runs, len(schedule), dtype)
-    saver = _Checkpointer(checkpoint_path, checkpoint_every, len(schedule), _fingerprint(
+    carry, curves = first_carry(progs, strategy, key, num_runs, hp, len(schedule), warm_start,
+                                sign)
+    saver = _Checkpointer(checkpoint_path, checkpoint_every, len(schedule), lambda: _fingerprint(
         strategy, progs, key, hp, warm_start, num_runs=num_runs, maximize=bool(maximize),
         num_evaluations=num_evaluations, num_log_points=num_log_points))
     carry, curves, done = saver.restore(carry, curves) if resume else (carry, curves, 0)
@@ -132,20 +134,23 @@ def optimize(strategy, fitness_fn: Callable[[Array], Array], key, *, num_evaluat
         bar.advance(seg.stop, seg.carry.best_reward)
         saver.after_segment(seg.stop, seg.carry, seg.curves)
 
-    carry, curves = driver.run_segments(progs.segment, carry, curves, schedule, done,
-                                        saver.boundary, on_done)
+    segment = functools.partial(progs.segment, int(schedule.min()),
+                                bool(schedule.max() > schedule.min()), saver.segment_size)
+    carry, curves = driver.run_segments(segment, carry, curves, schedule, saver.segment_size,
+                                        done, on_done)
     bar.close()
     return results.make_result(carry, curves, evaluations, sign, strategy, hp,
                                progs.center(carry.state))
 
 
-def first_carry(progs, strategy, key, num_runs, hp, dtype, warm_start, sign):
-    """The carry before this call's first update: fresh runs, or a warm start's end."""
+def first_carry(progs, strategy, key, num_runs, hp, num_points, warm_start, sign):
+    """``(carry, curves)`` before this call's first update: fresh runs, or a warm start's
+    end; NaN curves of ``num_points`` points."""
+    raw = keys.raw_key(key, num_runs)  # checked even where a warm start brings its keys
     if warm_start is not None:
-        return warm.carry_from(warm_start, sign, dtype)
-    init_keys, run_keys = keys.run_keys(key, num_runs)
-    states, fitness_states = progs.init(init_keys, hp)
-    return steps.init_carry(states, run_keys, strategy.num_params, dtype, fitness_states)
+        return (warm.carry_from(warm_start, sign, strategy.dtype),
+                results.empty_curves(num_runs, num_points, strategy.dtype))
+    return progs.start(raw, hp, num_points)
 
 
 def _fingerprint(strategy, progs, key, hp, warm_start, **sizes) -> dict:
@@ -158,11 +163,12 @@ def _fingerprint(strategy, progs, key, hp, warm_start, **sizes) -> dict:
 
 
 class _Checkpointer:
-    """Writes ``(carry, curves)`` every ``every`` chunks and after the last; restores them."""
+    """Writes ``(carry, curves)`` every ``every`` chunks and after the last; restores them.
+    ``fingerprint()`` is called only where there is a checkpoint."""
 
-    def __init__(self, path, every: int, num_chunks: int, fingerprint: dict):
+    def __init__(self, path, every: int, num_chunks: int, fingerprint: Callable[[], dict]):
         self.path, self.every, self.num_chunks = path, every, num_chunks
-        self.fingerprint = fingerprint
+        self.fingerprint = None if path is None else fingerprint()
 
     def restore(self, carry, curves):
         """``(carry, curves, chunks done)`` from the checkpoint, or the inputs and 0."""
@@ -172,11 +178,10 @@ class _Checkpointer:
         carry, curves = jax.tree.map(jnp.asarray, (carry, curves))
         return carry, curves, int(extra["chunks_done"])
 
-    def boundary(self, start: int) -> int:
-        """The first chunk count after ``start`` at which a checkpoint is due."""
-        if self.path is None:
-            return self.num_chunks
-        return min((start // self.every + 1) * self.every, self.num_chunks)
+    @property
+    def segment_size(self) -> int:
+        """Chunks per segment: segments end at every checkpoint."""
+        return driver.segment_size(self.num_chunks, None if self.path is None else self.every)
 
     def after_segment(self, done: int, carry, curves) -> None:
         if self.path is not None and (done % self.every == 0 or done == self.num_chunks):

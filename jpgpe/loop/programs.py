@@ -12,7 +12,7 @@ from typing import Callable, NamedTuple
 
 import jax
 
-from . import fitness, layouts, steps
+from . import fitness, keys, layouts, results, steps
 
 #: configurations whose programs are kept
 CACHE_SIZE = 32
@@ -23,11 +23,14 @@ class Programs(NamedTuple):
 
     * ``layout``: the :class:`jpgpe.loop.layouts.Layout`.
     * ``fitness``: the :class:`jpgpe.loop.fitness.Fitness`.
-    * ``init(keys, hyperparams) -> (states, fitness states)``: the strategy's ``init`` and
-      the fitness's ``init_state`` (with ``fold_in(key, 1)``), vmapped over runs.
-    * ``segment(length, carry, curves, start, stop) -> (carry, curves)``: chunks
-      ``start .. stop - 1`` of ``length`` updates (``length`` static, the rest traced),
-      vmapped over runs (:func:`jpgpe.loop.steps.make_segment`).
+    * ``start(raw key, hyperparams, num_points) -> (carry, curves)``: every run's key
+      (:func:`jpgpe.loop.keys.run_keys`), the strategy's ``init`` and the fitness's
+      ``init_state`` (with ``fold_in(key, 1)``), vmapped over runs, and empty curves of
+      ``num_points`` (static) points: one program, one dispatch.
+    * ``segment(base, longer, size, carry, curves, start, lengths) -> (carry, curves)``:
+      ``size`` chunks from ``start`` of ``lengths`` updates each, ``base`` or (if ``longer``)
+      ``base + 1`` (the first three static, one compilation per schedule), vmapped over
+      runs (:func:`jpgpe.loop.steps.make_chunk`, :func:`~jpgpe.loop.steps.make_segment`).
     * ``center(states) -> (R, n)``: every run's search center.
     * ``checked``: a list that holds ``True`` once the fitness passed
       :func:`jpgpe.loop.fitness.check` (a cached configuration is checked once).
@@ -35,7 +38,7 @@ class Programs(NamedTuple):
 
     layout: layouts.Layout
     fitness: fitness.Fitness
-    init: Callable
+    start: Callable
     segment: Callable
     center: Callable
     checked: list
@@ -46,16 +49,24 @@ def build(strategy, fitness_fn: Callable, sign: float, shard, num_runs: int,
     """Fresh :class:`Programs` (nothing compiled until first called)."""
     layout = layouts.make_layout(shard, strategy, num_runs)
     fit = fitness.as_fitness(fitness_fn)
-    chunk = steps.make_chunk(strategy, fit, sign, layout, unroll)
 
     def init(key, hyperparams):
         return strategy.init(key, hyperparams), fit.init_state(jax.random.fold_in(key, 1))
 
-    def segment(length, carry, curves, start, stop):
-        run = steps.make_segment(chunk, length)
-        return jax.vmap(run, in_axes=(0, 0, None, None))(carry, curves, start, stop)
+    def start(key, hyperparams, num_points):
+        init_keys, run_keys = keys.run_keys(key, num_runs)
+        states, fitness_states = jax.vmap(init)(init_keys, hyperparams)
+        carry = steps.init_carry(states, run_keys, strategy.num_params, strategy.dtype,
+                                 fitness_states)
+        return carry, results.empty_curves(num_runs, num_points, strategy.dtype)
 
-    return Programs(layout, fit, jax.jit(jax.vmap(init)), jax.jit(segment, static_argnums=0),
+    def segment(base, longer, size, carry, curves, start, lengths):
+        chunk = steps.make_chunk(strategy, fit, sign, layout, unroll, base, longer)
+        run = steps.make_segment(chunk, size)
+        return jax.vmap(run, in_axes=(0, 0, None, None))(carry, curves, start, lengths)
+
+    return Programs(layout, fit, jax.jit(start, static_argnums=2),
+                    jax.jit(segment, static_argnums=(0, 1, 2)),
                     jax.jit(jax.vmap(strategy.center)), [])
 
 

@@ -18,6 +18,7 @@ class Progress:
     def __init__(self, name: str, evaluations: np.ndarray, first: int, sign: float,
                  enabled: bool, resumed_from: str | None = None):
         self.evaluations, self.sign, self.last = evaluations, sign, first
+        self.enabled = enabled
         self.bar = tqdm(total=int(evaluations[-1]), initial=first, unit="eval",
                         disable=not enabled, desc=name, leave=False)
         if resumed_from is not None and enabled:
@@ -26,6 +27,8 @@ class Progress:
 
     def advance(self, stop: int, best_rewards) -> None:
         """Chunks up to ``stop`` are done; ``best_rewards`` the runs' best rewards."""
+        if not self.enabled:
+            return
         now = int(self.evaluations[stop - 1])
         self.bar.update(now - self.last)
         self.last = now

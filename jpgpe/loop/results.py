@@ -4,6 +4,7 @@ from __future__ import annotations
 import warnings
 from typing import Any, NamedTuple
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -65,33 +66,37 @@ def empty_curves(num_runs: int, num_points: int, dtype) -> Curves:
     return Curves(*(jnp.full((num_runs, num_points), jnp.nan, dtype) for _ in CURVES))
 
 
-def write_point(curves: Curves, point, mean, center_value, best_reward) -> Curves:
-    """Log point ``point`` of one run (``point`` may be traced)."""
-    return Curves(*(c.at[point].set(v) for c, v in
-                    zip(curves, (mean, center_value, best_reward))))
+def write_points(curves: Curves, start, mean, center_value, best_reward) -> Curves:
+    """Log points ``start, start + 1, ...`` of one run (``start`` may be traced; the values
+    are ``(S,)`` arrays, one per point)."""
+    return Curves(*(jax.lax.dynamic_update_slice(c, v.astype(c.dtype), (start,))
+                    for c, v in zip(curves, (mean, center_value, best_reward))))
 
 
 def make_result(carry, curves: Curves, evaluations: np.ndarray, sign: float, strategy,
                 hyperparams, center_params) -> OptimizeResult:
     """The :class:`OptimizeResult` of the final carry and the logged curves (rewards turned
     back into fitness units by ``sign``)."""
+    host = jax.device_get((curves, carry.best_reward, carry.best_params, carry.num_nonfinite,
+                           carry.key, center_params))  # one transfer
+    curves, best_reward, best_params, num_nonfinite, key, center_params = host
     logs = {name: sign * np.asarray(c, dtype=np.float64) for name, c in zip(CURVES, curves)}
-    never = ~np.isfinite(np.asarray(carry.best_reward))
+    never = ~np.isfinite(best_reward)
     if never.any():
         warnings.warn(f"{int(never.sum())} of {never.size} runs saw no finite fitness value "
                       "(their best_reward is -inf/inf and best_params NaN): check fitness_fn",
                       RuntimeWarning, stacklevel=3)
     return OptimizeResult(
-        best_reward=sign * np.asarray(carry.best_reward),
-        best_params=np.asarray(carry.best_params),
+        best_reward=sign * np.asarray(best_reward),
+        best_params=np.asarray(best_params),
         center_params=np.asarray(center_params),
         evaluations=evaluations,
         mean_reward=logs["mean_reward"],
         best_so_far=logs["best_so_far"],
         center_reward=logs["center_reward"],
-        num_nonfinite=np.asarray(carry.num_nonfinite),
+        num_nonfinite=np.asarray(num_nonfinite),
         final_state=carry.state,
-        final_key=np.asarray(carry.key),
+        final_key=np.asarray(key),
         final_fitness_state=carry.fitness_state,
         strategy=repr(strategy),
         hyperparams=hyperparams,

@@ -4,8 +4,8 @@
 * :func:`bare_loop` -- ``lax.scan`` of that update alone (what the benchmarks time).
 * :func:`make_chunk` -- ``optimize``'s chunk: the update plus best-so-far tracking and the
   non-finite count, scanned, then the value of the search center.
-* :func:`make_segment` -- several chunks in one compiled loop, each writing its log point
-  into the curves on the device (one host round trip per segment, not per chunk).
+* :func:`make_segment` -- several chunks in one compiled loop of known trip count, their
+  log points written into the curves on the device (one host round trip per segment).
 """
 from __future__ import annotations
 
@@ -119,48 +119,56 @@ def track(carry: Carry, state, fitness_state, key, population, rewards):
     ), mean
 
 
-def make_chunk(strategy: Strategy, fitness_fn, sign: float, layout=None,
-               unroll: int = 1) -> Callable:
+def make_chunk(strategy: Strategy, fitness_fn, sign: float, layout=None, unroll: int = 1,
+               base: int = 1, longer: bool = False) -> Callable:
     """``chunk(carry, length) -> (carry, (mean reward, center value))`` for one run.
 
-    ``fitness_fn`` of any kind (:mod:`jpgpe.loop.fitness`). ``length`` updates run in one
-    ``lax.scan`` (``unroll`` per loop iteration); the center's value (``sign``-adjusted,
-    i.e. a reward) is one extra, uncounted evaluation, with ``fold_in(key, 2)`` and without
-    keeping the fitness state it returns.
+    ``fitness_fn`` of any kind (:mod:`jpgpe.loop.fitness`). The chunk runs ``base``
+    updates in one ``lax.scan`` (``unroll`` per loop iteration) and, if ``longer``, one more
+    where the traced ``length`` is ``base + 1`` (a schedule of chunks of two lengths, one
+    program). The mean reward is the mean over its updates of each update's mean finite
+    reward. The center's value (``sign``-adjusted, i.e. a reward) is one extra, uncounted
+    evaluation, with ``fold_in(key, 2)`` and without keeping the fitness state it returns.
     """
     fit = fitness_fn if isinstance(fitness_fn, fitness.Fitness) else fitness.as_fitness(fitness_fn)
     step = update_with_fitness_state(strategy, fit, sign, layout)
 
-    def update(carry: Carry, _):
+    def update(pair, _):
+        carry, total = pair
         key, key_ask = jax.random.split(carry.key)
         state, fitness_state, population, rewards = step(carry.state, carry.fitness_state,
                                                          key_ask)
-        return track(carry, state, fitness_state, key, population, rewards)
+        carry, mean = track(carry, state, fitness_state, key, population, rewards)
+        return (carry, total + mean), None
 
-    def chunk(carry: Carry, length: int):
-        carry, means = jax.lax.scan(update, carry, None, length=length, unroll=unroll)
+    def chunk(carry: Carry, length):
+        pair = (carry, jnp.zeros((), carry.best_reward.dtype))
+        pair, _ = jax.lax.scan(update, pair, None, length=base, unroll=unroll)
+        if longer:
+            pair = jax.lax.cond(length > base, lambda p: update(p, None)[0], lambda p: p, pair)
+        carry, total = pair
         center = strategy.center(carry.state)
         values, _ = fit.evaluate(center[None], jax.random.fold_in(carry.key, 2),
                                  carry.fitness_state)
         center_value = jnp.asarray(values)[0].astype(center.dtype)
-        return carry, (means.mean(), sign * center_value)
+        return carry, (total / length, sign * center_value)
 
     return chunk
 
 
-def make_segment(chunk: Callable, length: int) -> Callable:
-    """``segment(carry, curves, start, stop) -> (carry, curves)`` for one run.
+def make_segment(chunk: Callable, size: int) -> Callable:
+    """``segment(carry, curves, start, lengths) -> (carry, curves)`` for one run.
 
-    Runs chunks ``start, ..., stop - 1`` (``length`` updates each; ``start`` and ``stop``
-    may be traced, so one compilation serves every segment of that chunk length) and writes
-    chunk ``i``'s log point into column ``i`` of ``curves`` (:class:`results.Curves`).
+    Runs the ``size`` chunks ``start .. start + size - 1`` of ``lengths`` updates (``start``
+    and ``lengths`` traced, so one compilation serves every segment) in a ``lax.scan`` and
+    writes their log points into columns ``start ..`` of ``curves`` (:class:`results.Curves`).
     """
-    def body(i, pair):
-        carry, curves = pair
+    def body(carry, length):
         carry, (mean, center_value) = chunk(carry, length)
-        return carry, results.write_point(curves, i, mean, center_value, carry.best_reward)
+        return carry, (mean, center_value, carry.best_reward)
 
-    def segment(carry: Carry, curves, start, stop):
-        return jax.lax.fori_loop(start, stop, body, (carry, curves))
+    def segment(carry: Carry, curves, start, lengths):
+        carry, points = jax.lax.scan(body, carry, lengths, length=size)
+        return carry, results.write_points(curves, start, *points)
 
     return segment

@@ -54,8 +54,10 @@ def _teller(strategy, sign: float) -> Callable:
     return jax.vmap(one)
 
 
-def _joint_chunk(strategies, fit: fitness.Fitness, sign: float, counts, unroll: int):
-    """``chunk(carries, length) -> (carries, [(means, center values)] per strategy)``."""
+def _joint_chunk(strategies, fit: fitness.Fitness, sign: float, counts, unroll: int,
+                 base: int, longer: bool):
+    """``chunk(carries, length) -> (carries, [(mean, center values)] per strategy)``; the
+    chunk's lengths as in :func:`jpgpe.loop.steps.make_chunk`."""
     asks = [_asker(s) for s in strategies]
     tells = [_teller(s, sign) for s in strategies]
     cuts = np.cumsum(counts)[:-1]
@@ -64,42 +66,48 @@ def _joint_chunk(strategies, fit: fitness.Fitness, sign: float, counts, unroll: 
         return jax.vmap(lambda x, k: fit.evaluate(x, jax.random.fold_in(k, fold), ())[0])(
             rows, keys)
 
-    def update(carries, _):
+    def update(pair, _):
+        carries, totals = pair
         asked = [ask(c) for ask, c in zip(asks, carries)]
         values = evaluate(jnp.concatenate([a[2] for a in asked]),
                           jnp.concatenate([a[1] for a in asked]), 1)
         out = [tell(c, a[0], a[2], a[3], v) for tell, c, a, v in
                zip(tells, carries, asked, jnp.split(values, cuts))]
-        return tuple(o[0] for o in out), tuple(o[1] for o in out)
+        return (tuple(o[0] for o in out), tuple(t + o[1] for t, o in zip(totals, out))), None
 
     def chunk(carries, length):
-        carries, means = jax.lax.scan(update, carries, None, length=length, unroll=unroll)
+        pair = (carries, tuple(jnp.zeros_like(c.best_reward) for c in carries))
+        pair, _ = jax.lax.scan(update, pair, None, length=base, unroll=unroll)
+        if longer:
+            pair = jax.lax.cond(length > base, lambda p: update(p, None)[0], lambda p: p, pair)
+        carries, totals = pair
         centers = jnp.concatenate([jax.vmap(s.center)(c.state)[:, None]
                                    for s, c in zip(strategies, carries)])
         values = evaluate(centers, jnp.concatenate([c.key for c in carries]), 2)[:, 0]
         center_values = jnp.split(sign * values.astype(centers.dtype), cuts)
-        return carries, [(m.mean(0), v) for m, v in zip(means, center_values)]
+        return carries, [(t / length, v) for t, v in zip(totals, center_values)]
 
     return chunk
 
 
 @functools.lru_cache(maxsize=programs.CACHE_SIZE)
 def _segment_program(strategies: tuple, fitness_fn, sign: float, counts: tuple, unroll: int):
-    """The compiled joint segment (``length`` static): chunks ``start .. stop - 1``."""
-    chunk = _joint_chunk(strategies, fitness.as_fitness(fitness_fn), sign, counts, unroll)
-    write = jax.vmap(results.write_point, in_axes=(0, None, 0, 0, 0))
+    """The compiled joint segment: ``size`` chunks from ``start`` (``base``, ``longer`` and
+    ``size`` static, as in :class:`jpgpe.loop.programs.Programs`)."""
+    fit = fitness.as_fitness(fitness_fn)
+    write = jax.vmap(results.write_points, in_axes=(0, None, 1, 1, 1))
 
-    def segment(length, joint, curves, start, stop):
-        def body(i, pair):
-            carries, curves = pair
+    def segment(base, longer, size, joint, curves, start, lengths):
+        chunk = _joint_chunk(strategies, fit, sign, counts, unroll, base, longer)
+
+        def body(carries, length):
             carries, logs = chunk(carries, length)
-            return carries, tuple(write(cv, i, m, v, c.best_reward)
-                                  for cv, (m, v), c in zip(curves, logs, carries))
+            return carries, [(m, v, c.best_reward) for (m, v), c in zip(logs, carries)]
 
-        carries, curves = jax.lax.fori_loop(start, stop, body, (joint.carries, curves))
-        return Joint(carries), curves
+        carries, points = jax.lax.scan(body, joint.carries, lengths, length=size)
+        return Joint(carries), tuple(write(cv, start, *p) for cv, p in zip(curves, points))
 
-    return jax.jit(segment, static_argnums=0)
+    return jax.jit(segment, static_argnums=(0, 1, 2))
 
 
 def _per_strategy(name: str, value, count: int) -> list:
@@ -164,16 +172,19 @@ def optimize_together(strategies: Sequence, fitness_fn: Callable, keys, *,
             fitness.check(p.fitness, s.population_size, s.num_params, dtype)
             p.checked.append(True)
         hps.append(checks.with_known_optimum(s, checks.per_run_hyperparams(s, hp, r), opt, sign))
-        carries.append(first_carry(p, s, key, r, hps[-1], dtype, None, sign))
+        carries.append(first_carry(p, s, key, r, hps[-1], len(schedule), None, sign)[0])
         progs.append(p)
 
-    segment = _segment_program(strategies, fitness_fn, sign, tuple(runs), unroll)
+    size = driver.segment_size(len(schedule))
+    segment = functools.partial(_segment_program(strategies, fitness_fn, sign, tuple(runs),
+                                                 unroll), int(schedule.min()),
+                                bool(schedule.max() > schedule.min()), size)
     curves = tuple(results.empty_curves(r, len(schedule), dtype) for r in runs)
     evaluations = np.cumsum(np.asarray(schedule) * strategies[0].population_size)
     bar = progress_bar.Progress("+".join(type(s).__name__ for s in strategies), evaluations,
                                 0, sign, progress)
     joint, curves = driver.run_segments(
-        segment, Joint(tuple(carries)), curves, schedule, 0, lambda start: len(schedule),
+        segment, Joint(tuple(carries)), curves, schedule, size, 0,
         lambda seg: bar.advance(seg.stop, np.concatenate(
             [np.asarray(b) for b in seg.carry.best_reward])))
     bar.close()
