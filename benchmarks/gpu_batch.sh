@@ -16,6 +16,13 @@
 #   FACTORIAL_SECONDS=430 bash benchmarks/gpu_batch.sh factorial  # the readings factorial -> rf.tgz
 #   FIGS=fig7,fig8 bash benchmarks/gpu_batch.sh end_to_end   # full-size reproduction, timed;
 #                                               # again without FIGS (--resume) for the rest
+#   bash benchmarks/gpu_batch.sh evidence    # the loop's GPU evidence in one call (<= 9 min,
+#                                               # 6 files): kernels per update (HLO + profiler
+#                                               # trace), optimize / bare / evosax / the version in
+#                                               # .gpu/jpgpe-<sha>.tar at E = 2e3, 2e4, 2e5, env
+#                                               # steps/s at 512 and 4096 pairs (.whl-rl/ for
+#                                               # Playground), the reproduction --jobs 4, timed;
+#                                               # QUICK=1: CPU sizes (tested on the CPU)
 #
 # JSON goes to benchmarks/results/*-gpu.json; those and every log are packed into
 # $OUT/results.tgz ($OUT: the folder that comes back from the machine). Each benchmark has a time limit (T seconds, default 240),
@@ -30,7 +37,8 @@ if [ -d .whl ] && [ ! -e /tmp/site/.jpgpe-wheels ]; then  # once per machine
 fi
 [ -e /tmp/site/.jpgpe-wheels ] && export PYTHONPATH=/tmp/site:${PYTHONPATH:-}
 export PYTHONUNBUFFERED=1 PYTHONPATH=.:${PYTHONPATH:-}
-nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader | tee "$out/gpu.txt"
+{ nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader 2>/dev/null ||
+  echo "no GPU (nvidia-smi absent)"; } | tee "$out/gpu.txt"
 
 bench() {  # bench NAME MODULE ARGS...: python -m benchmarks.MODULE ARGS with a limit, log to $out/NAME.log
   local name=$1 module=$2; shift 2
@@ -41,7 +49,42 @@ bench() {  # bench NAME MODULE ARGS...: python -m benchmarks.MODULE ARGS with a 
   echo "   exit $? after $((SECONDS - t0)) s"; tail -n 12 "$out/$name.log"
 }
 
+install_rl_wheels() {  # Playground and its needs, from .whl-rl/, once per machine
+  if [ -d .whl-rl ] && [ ! -e /tmp/site/.jpgpe-rl-wheels ]; then
+    python3 -m pip install -q --no-index --no-deps --no-compile --no-cache-dir --upgrade \
+      --target /tmp/site .whl-rl/*.whl && touch /tmp/site/.jpgpe-rl-wheels
+  fi
+}
+
+evidence() {  # kernels, the user loop, policy search and the reproduction: 6 files in $out
+  local json="$out/json" base sizes evals kev pairs
+  mkdir -p "$json"
+  base=$(ls .gpu/jpgpe-*.tar 2>/dev/null | head -n 1)
+  if [ -n "${QUICK:-}" ]; then sizes="--runs 4 --dim 20"; evals=400,4000; kev=400; pairs=4,16
+  else sizes=""; evals=2000,20000,200000; kev=2000; pairs=512,4096; fi
+  T=${T_KERNELS:-60} bench kernels kernels_per_update --evals $kev $sizes --trace \
+    --dump "$out/hlo" --out "$json/kernels_per_update.json"
+  T=${T_LOOP:-150} bench user_loop bench_user_loop --evals $evals --repeats 3 $sizes \
+    ${base:+--base "$base"} --out "$json/user_loop.json"
+  install_rl_wheels
+  T=${T_RL:-150} bench rl bench_rl --pairs $pairs ${QUICK:+--quick --envs pendulum-analytic} \
+    --out "$json/rl.json"
+  local t0=$SECONDS
+  timeout "${T_REPRO:-190}" python3 -m experiments.reproduce --no-progress --jobs "${JOBS:-4}" \
+    --out-root "$out/repro" --summary "$json/reproduce.json" ${QUICK:+--quick --only fig2} \
+    > "$out/reproduce.log" 2>&1
+  echo "   reproduce --jobs ${JOBS:-4}: exit $? after $((SECONDS - t0)) s" | tee -a "$out/reproduce.log"
+  tail -n 14 "$out/reproduce.log"
+  tar -czf "$out/evidence.tgz" -C "$out" json $(cd "$out" && ls -d hlo 2>/dev/null)
+  rm -rf "$json" "$out/hlo" "$out/repro"
+  ls "$out"
+}
+
 case "${1:-}" in
+  evidence)
+    evidence
+    exit 0
+    ;;
   strategies)
     bench evosax bench_evosax
     bench evosax_unroll8 bench_evosax --unroll 8 --out benchmarks/results/evosax_unroll8-gpu.json
@@ -88,10 +131,7 @@ case "${1:-}" in
       ${STOP_AFTER:+--stop-after $STOP_AFTER} ${COMPILE_CACHE:+--compile-cache $COMPILE_CACHE}
     ;;
   rl)  # env steps/s through optimize; Playground from the wheels in .whl-rl/
-    if [ -d .whl-rl ] && [ ! -e /tmp/site/.jpgpe-rl-wheels ]; then
-      python3 -m pip install -q --no-index --no-deps --no-compile --no-cache-dir --upgrade \
-        --target /tmp/site .whl-rl/*.whl && touch /tmp/site/.jpgpe-rl-wheels
-    fi
+    install_rl_wheels
     bench rl bench_rl ${RL_ARGS:-}
     ;;
   map)  # the Fig. 7 map in its registered fallback order, MAP_SECONDS for all of it
@@ -126,7 +166,7 @@ case "${1:-}" in
         ${STOP_AFTER:+--stop-after $STOP_AFTER} ${COMPILE_CACHE:+--compile-cache $COMPILE_CACHE}
     fi
     ;;
-  *) echo "usage: bash benchmarks/gpu_batch.sh strategies|pendulum|twin_unroll|user_loop|rl|reproduce|map|factorial|scaling|end_to_end" >&2
+  *) echo "usage: bash benchmarks/gpu_batch.sh evidence|strategies|pendulum|twin_unroll|user_loop|rl|reproduce|map|factorial|scaling|end_to_end" >&2
      exit 2 ;;
 esac
 # one archive: few files to bring back from the machine

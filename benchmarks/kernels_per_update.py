@@ -68,7 +68,7 @@ def _attr(rest: str, name: str) -> str | None:
 
 def kernel_count(comps: dict, name: str) -> tuple[float, int]:
     """``(kernels, loops without a known trip count)`` one run of computation ``name``
-    launches (a conditional counts its most expensive branch)."""
+    launches (a call counts what it calls, a conditional its most expensive branch)."""
     kernels, unknown = 0.0, 0
     for op, rest in comps[name]:
         if op in FREE:
@@ -84,6 +84,10 @@ def kernel_count(comps: dict, name: str) -> tuple[float, int]:
                 k_cond, _ = kernel_count(comps, cond)
                 kernels += k_body + k_cond
                 unknown += 1 + u_body
+        elif op == "call" and _attr(rest, "to_apply") in comps:
+            k_call, u_call = kernel_count(comps, _attr(rest, "to_apply"))
+            kernels += k_call
+            unknown += u_call
         elif op == "conditional":
             branches = re.findall(r"%?([\w.\-]+)", _branches(rest))
             counts = [kernel_count(comps, b) for b in branches if b in comps]

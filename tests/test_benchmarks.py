@@ -199,3 +199,44 @@ def test_one_word_sampler_of_microbench_draws_the_mixture():
             zj = z[k[:, i] == j, i]
             se = 1 / np.sqrt(len(zj))
             assert abs(zj.mean()) < 5 * se and abs(zj.std() - 1) < 5 * se * 0.75, (i, j)
+
+
+def test_the_static_kernel_count_reads_loops_and_their_trip_counts():
+    """kernels_per_update counts launches: a loop body times its known trip count, free
+    instructions (parameters, tuples, bitcasts) not at all; a jitted scan of 1000 steps of
+    one fusion each counts 1000 to 3000 (the body, its counter and copies)."""
+    from benchmarks import kernels_per_update as kpu
+
+    def loop(x):
+        return jax.lax.scan(lambda c, _: (jnp.sin(c) * 2.0 + 1.0, None), x, None, length=1000)[0]
+
+    hlo = jax.jit(loop).lower(jnp.ones(5)).compile().as_text()
+    count = kpu.static_count(hlo)
+    assert count["unknown_trip_loops"] == 0
+    assert 1000 <= count["kernels"] <= 3000 + 10
+    unknown = jax.jit(lambda x, n: jax.lax.while_loop(lambda c: c[1] < n, lambda c: (
+        jnp.sin(c[0]), c[1] + 1), (x, 0))[0]).lower(jnp.ones(5), 3).compile().as_text()
+    assert kpu.static_count(unknown)["unknown_trip_loops"] == 1
+
+
+def test_the_gpu_evidence_command_runs_on_the_cpu(tmp_path):
+    """``QUICK=1 bash benchmarks/gpu_batch.sh evidence`` (CPU sizes) brings back the 6
+    files a lent machine returns (at most 8), the JSON of every part in evidence.tgz."""
+    import os
+    import tarfile
+
+    out = tmp_path / "out"
+    env = {**os.environ, "QUICK": "1", "OUT": str(out), "JOBS": "1"}
+    proc = subprocess.run(["bash", "benchmarks/gpu_batch.sh", "evidence"], cwd=ROOT, env=env,
+                          capture_output=True, text=True, timeout=900)
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    files = sorted(p.name for p in out.iterdir())
+    assert files == ["evidence.tgz", "gpu.txt", "kernels.log", "reproduce.log", "rl.log",
+                     "user_loop.log"]
+    with tarfile.open(out / "evidence.tgz") as tar:
+        names = set(tar.getnames())
+    for part in ("kernels_per_update", "user_loop", "rl", "reproduce"):
+        assert f"json/{part}.json" in names, names
+    assert any(n.startswith("hlo/") for n in names)
+    assert "exit 0" in (out / "user_loop.log").read_text() or "wrote" in (
+        out / "user_loop.log").read_text()

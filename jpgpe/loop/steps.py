@@ -165,10 +165,10 @@ def make_segment(chunk: Callable, size: int) -> Callable:
     """
     def body(carry, length):
         carry, (mean, center_value) = chunk(carry, length)
-        return carry, (mean, center_value, carry.best_reward)
+        return carry, jnp.stack([mean, center_value, carry.best_reward])  # one write, not 3
 
     def segment(carry: Carry, curves, start, lengths):
         carry, points = jax.lax.scan(body, carry, lengths, length=size)
-        return carry, results.write_points(curves, start, *points)
+        return carry, results.write_points(curves, start, *points.T)
 
     return segment
