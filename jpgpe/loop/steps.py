@@ -102,21 +102,34 @@ def init_carry(states, keys: Array, num_params: int, dtype, fitness_states=()) -
     )
 
 
-def track(carry: Carry, state, fitness_state, key, population, rewards):
-    """The next carry, and the mean of this update's finite rewards."""
+def open_tally(carry: Carry) -> Array:
+    """A chunk's running tally of one run, ``[best reward, sum of update means, non-finite
+    count]``: one small array, so that every update changes it in one operation."""
+    zero = jnp.zeros((), carry.best_reward.dtype)
+    return jnp.stack([carry.best_reward, zero, zero])
+
+
+def close_tally(carry: Carry, tally: Array) -> tuple[Carry, Array]:
+    """The carry with the chunk's best reward and non-finite count (exact below 2**24 per
+    chunk) folded in, and the sum of its updates' mean rewards."""
+    return carry._replace(best_reward=tally[0], num_nonfinite=carry.num_nonfinite
+                          + tally[2].astype(jnp.int32)), tally[1]
+
+
+def track(carry: Carry, tally: Array, state, fitness_state, key, population, rewards):
+    """The next carry and tally (:func:`open_tally`) after an update with ``rewards``:
+    the best finite reward and its sample, the mean of the finite rewards, the count of
+    the others."""
     finite = jnp.isfinite(rewards)
     ranked = jnp.where(finite, rewards, -jnp.inf)
     i = jnp.argmax(ranked)
-    better = ranked[i] > carry.best_reward
-    mean = jnp.sum(jnp.where(finite, rewards, 0.0)) / jnp.maximum(finite.sum(), 1)
-    return Carry(
-        state=state,
-        key=key,
-        best_reward=jnp.where(better, ranked[i], carry.best_reward),
-        best_params=jnp.where(better, population[i], carry.best_params),
-        num_nonfinite=carry.num_nonfinite + (~finite).sum(dtype=jnp.int32),
-        fitness_state=fitness_state,
-    ), mean
+    better = ranked[i] > tally[0]
+    count = finite.sum()
+    mean = jnp.sum(jnp.where(finite, rewards, 0.0)) / jnp.maximum(count, 1)
+    tally = jnp.stack([jnp.where(better, ranked[i], tally[0]), tally[1] + mean,
+                       tally[2] + (rewards.shape[0] - count)])
+    return carry._replace(state=state, key=key, fitness_state=fitness_state,
+                          best_params=jnp.where(better, population[i], carry.best_params)), tally
 
 
 def make_chunk(strategy: Strategy, fitness_fn, sign: float, layout=None, unroll: int = 1,
@@ -134,19 +147,18 @@ def make_chunk(strategy: Strategy, fitness_fn, sign: float, layout=None, unroll:
     step = update_with_fitness_state(strategy, fit, sign, layout)
 
     def update(pair, _):
-        carry, total = pair
+        carry, tally = pair
         key, key_ask = jax.random.split(carry.key)
         state, fitness_state, population, rewards = step(carry.state, carry.fitness_state,
                                                          key_ask)
-        carry, mean = track(carry, state, fitness_state, key, population, rewards)
-        return (carry, total + mean), None
+        return track(carry, tally, state, fitness_state, key, population, rewards), None
 
     def chunk(carry: Carry, length):
-        pair = (carry, jnp.zeros((), carry.best_reward.dtype))
+        pair = (carry, open_tally(carry))
         pair, _ = jax.lax.scan(update, pair, None, length=base, unroll=unroll)
         if longer:
             pair = jax.lax.cond(length > base, lambda p: update(p, None)[0], lambda p: p, pair)
-        carry, total = pair
+        carry, total = close_tally(*pair)
         center = strategy.center(carry.state)
         values, _ = fit.evaluate(center[None], jax.random.fold_in(carry.key, 2),
                                  carry.fitness_state)

@@ -45,11 +45,12 @@ def _asker(strategy) -> Callable:
 
 
 def _teller(strategy, sign: float) -> Callable:
-    """``tell(carry, key, population, ask state, values) -> (carry, mean)``, vmapped."""
-    def one(carry, key, population, ask_state, values):
+    """``tell(carry, tally, key, population, ask state, values) -> (carry, tally)``,
+    vmapped (:func:`jpgpe.loop.steps.track`)."""
+    def one(carry, tally, key, population, ask_state, values):
         rewards = sign * jnp.asarray(values).astype(population.dtype)
         state = strategy.tell(carry.state, ask_state, rewards)
-        return steps.track(carry, state, carry.fitness_state, key, population, rewards)
+        return steps.track(carry, tally, state, carry.fitness_state, key, population, rewards)
 
     return jax.vmap(one)
 
@@ -66,21 +67,25 @@ def _joint_chunk(strategies, fit: fitness.Fitness, sign: float, counts, unroll: 
         return jax.vmap(lambda x, k: fit.evaluate(x, jax.random.fold_in(k, fold), ())[0])(
             rows, keys)
 
+    open_tallies = jax.vmap(steps.open_tally)
+    close_tallies = jax.vmap(steps.close_tally)
+
     def update(pair, _):
-        carries, totals = pair
+        carries, tallies = pair
         asked = [ask(c) for ask, c in zip(asks, carries)]
         values = evaluate(jnp.concatenate([a[2] for a in asked]),
                           jnp.concatenate([a[1] for a in asked]), 1)
-        out = [tell(c, a[0], a[2], a[3], v) for tell, c, a, v in
-               zip(tells, carries, asked, jnp.split(values, cuts))]
-        return (tuple(o[0] for o in out), tuple(t + o[1] for t, o in zip(totals, out))), None
+        out = [tell(c, t, a[0], a[2], a[3], v) for tell, c, t, a, v in
+               zip(tells, carries, tallies, asked, jnp.split(values, cuts))]
+        return (tuple(o[0] for o in out), tuple(o[1] for o in out)), None
 
     def chunk(carries, length):
-        pair = (carries, tuple(jnp.zeros_like(c.best_reward) for c in carries))
+        pair = (carries, tuple(open_tallies(c) for c in carries))
         pair, _ = jax.lax.scan(update, pair, None, length=base, unroll=unroll)
         if longer:
             pair = jax.lax.cond(length > base, lambda p: update(p, None)[0], lambda p: p, pair)
-        carries, totals = pair
+        closed = [close_tallies(c, t) for c, t in zip(*pair)]
+        carries, totals = tuple(c for c, _ in closed), [t for _, t in closed]
         centers = jnp.concatenate([jax.vmap(s.center)(c.state)[:, None]
                                    for s, c in zip(strategies, carries)])
         values = evaluate(centers, jnp.concatenate([c.key for c in carries]), 2)[:, 0]
