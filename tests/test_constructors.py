@@ -319,3 +319,15 @@ def test_the_paper_protocol_keeps_the_papers_factor_floor(name):
     assert paper.build(name, 3, (-1.0, 1.0), min_factor=-0.5).default_hyperparams().min_factor == -0.5
     fig = paper.FIGURES["fig2"].strategy(name, num_params=3)
     assert fig.default_hyperparams().min_factor == -1.0
+
+
+@pytest.mark.parametrize("cls,field", [(jpgpe.SysMPGPE, "num_pairs"), (jpgpe.PGPE, "num_pairs"),
+                                       (jpgpe.MPGPE, "num_samples")])
+def test_sample_counts_are_stored_as_python_ints(cls, field):
+    """A NumPy integer is stored as the int it stands for: the strategy equals, hashes and
+    fingerprints like the one built from the int (JSON has no NumPy integers)."""
+    given = cls(6, (-1.0, 1.0), **{field: np.int64(4)})
+    plain = cls(6, (-1.0, 1.0), **{field: 4})
+    assert type(getattr(given, field)) is int
+    assert json.dumps(given.fingerprint()) == json.dumps(plain.fingerprint())
+    assert given == plain and hash(given) == hash(plain)

@@ -304,3 +304,16 @@ def test_a_chained_run_resumes_from_its_checkpoint(tmp_path, monkeypatch):
     with pytest.raises(jpgpe.CheckpointError, match="transforms"):
         jpgpe.optimize(transforms.chain(s.inner, transforms.prune(0.3)), sphere,
                        jax.random.key(2), resume=True, **kw)
+
+
+def test_a_chained_strategy_starts_where_it_is_told():
+    """``init(key, mean=m)`` of a chained strategy is the inner strategy's: the mixture
+    shifted so that its mean is m."""
+    s = jpgpe.SysMPGPE(4, (-2.0, 2.0), num_components=3)
+    wrapped = jpgpe.transforms.chain(s, jpgpe.transforms.prune(0.01))
+    m = jnp.array([1.5, -1.0, 0.25, 0.0])
+    got = wrapped.init(jax.random.key(0), mean=m)
+    want = s.init(jax.random.key(0), mean=m)
+    for a, b in zip(jax.tree.leaves(got), jax.tree.leaves(want)):
+        np.testing.assert_array_equal(a, b)
+    assert not np.allclose(got.mixture.means, s.init(jax.random.key(0)).mixture.means)

@@ -371,3 +371,21 @@ def test_floors_and_overflow_in_the_step(dense):
         # π₀ = 0.5 + 1 · (-3) < 0, floored at MIN_WEIGHT; the columns renormalised
         total = MIN_WEIGHT + 0.5
         np.testing.assert_allclose(w, [[MIN_WEIGHT / total] * 2, [0.5 / total] * 2], rtol=1e-14)
+
+
+@pytest.mark.parametrize("num_pairs", [1, 2, 3])
+def test_pairs_are_averaged_into_the_components_they_chose(num_pairs):
+    """The dense estimator's per-component gradient is Σ_p ĝ_p / P over the pairs that
+    chose the component (each parameter separately), whatever the number of pairs (one
+    pair takes a shortcut that must give the same)."""
+    s = jpgpe.SysMPGPE(5, (-1.0, 1.0), num_components=3, num_pairs=num_pairs)
+    rng = np.random.default_rng(num_pairs)
+    chosen = rng.integers(0, 3, size=(num_pairs, 5))
+    mask = chosen[:, None, :] == np.arange(3)[None, :, None]  # (P, K, n)
+    per_pair = {k: rng.normal(size=(num_pairs, 5)).astype(np.float32)
+                for k in ("means", "stds", "weights")}
+    got = s._average_into_components(jnp.asarray(mask), {k: jnp.asarray(v)
+                                                         for k, v in per_pair.items()})
+    for k, v in per_pair.items():
+        want = np.where(mask, v[:, None, :], 0.0).sum(0) / num_pairs
+        np.testing.assert_allclose(np.asarray(got[k]), want, rtol=1e-6, atol=1e-7)
