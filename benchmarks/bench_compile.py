@@ -40,7 +40,7 @@ def lowered_segments(count: int, dim: int, runs: int, offset: int) -> list:
         hp = checks.per_run_hyperparams(strategy, None, runs)
         carry, curves = first_carry(progs, strategy, jax.random.key(0), runs, hp, 200, None, 1.0)
         out.append(progs.segment.lower(10, False, 10, carry, curves, np.int32(0),
-                                       np.full(10, 10, np.int32)))
+                                       np.full(10, 10, np.int32), np.bool_(False)))
     return out
 
 

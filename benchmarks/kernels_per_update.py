@@ -135,7 +135,7 @@ def programs_of(name: str, evals: int, runs: int, dim: int, key) -> dict:
     carry, curves = first_carry(progs, s, key, runs, hp, len(lengths), None, 1.0)
     args = (int(lengths.min()), bool(lengths.max() > lengths.min()), size)
     seg = progs.segment.lower(*args, carry, curves, np.int32(0),
-                              np.asarray(lengths[:size], np.int32)).compile()
+                              np.asarray(lengths[:size], np.int32), np.bool_(False)).compile()
 
     def whole_call():  # what the trace sees: every program of one call
         return jpgpe.optimize(s, rastrigin, key, num_evaluations=evals, num_runs=runs,

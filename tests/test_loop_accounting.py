@@ -80,8 +80,15 @@ class Recorder:
         return dict(sorted(got.items()))
 
 
-@pytest.mark.parametrize("maximize", [True, False])
-def test_curves_best_and_counts_equal_the_record_of_every_evaluation(maximize):
+@pytest.mark.parametrize("maximize,segments", [(True, 20), (False, 20), (True, 1)])
+def test_curves_best_and_counts_equal_the_record_of_every_evaluation(monkeypatch, maximize,
+                                                                    segments):
+    """A stateful fitness gets each update's population and, as a fifth row, the centre
+    of the state before it; the logged centre of a point is the centre after its chunk:
+    the extra row of the next chunk's first update (in the next segment, where the chunk
+    ends one: segments=20 gives one segment per chunk, segments=1 one for all 4), and for
+    the last point one separate one-row evaluation."""
+    monkeypatch.setattr(driver, "SEGMENTS", segments)
     s = jpgpe.SysMPGPE(3, BOX, num_components=3, num_pairs=2)  # 4 evaluations per update
     sign = 1.0 if maximize else -1.0
     fit = Recorder(nan_above=1.0, scale=sign)  # minimising |x - 0.5|²: the same search
@@ -89,13 +96,13 @@ def test_curves_best_and_counts_equal_the_record_of_every_evaluation(maximize):
                          num_log_points=4, maximize=maximize, progress=False)
     # 30 updates in 4 chunks of 7 or 8 (one compiled program): 7, 8, 7, 8
     np.testing.assert_array_equal(res.evaluations, [28, 60, 88, 120])
-    updates = fit.batches(4)
+    updates = fit.batches(5)
     assert list(updates) == list(range(30))
-    values = sign * np.stack([v for _, v in updates.values()])  # rewards, (30, 4)
-    params = np.stack([p for p, _ in updates.values()])
+    values = sign * np.stack([v[:4] for _, v in updates.values()])  # rewards, (30, 4)
+    params = np.stack([p[:4] for p, _ in updates.values()])
     finite = np.isfinite(values)
     assert 0 < (~finite).sum() < finite.sum()  # the record has NaNs to count and to skip
-    assert int(res.num_nonfinite[0]) == (~finite).sum()
+    assert int(res.num_nonfinite[0]) == (~finite).sum()  # the centre rows are not counted
     ends = [7, 15, 22, 30]
     ranked = np.where(finite, values, -np.inf)
     best_so_far = [ranked[:e].max() for e in ends]
@@ -106,11 +113,16 @@ def test_curves_best_and_counts_equal_the_record_of_every_evaluation(maximize):
     u, i = np.unravel_index(np.argmax(ranked), ranked.shape)
     np.testing.assert_array_equal(res.best_params[0], params[u, i])
     assert res.best_reward[0] == pytest.approx(sign * ranked.max(), rel=1e-6)
-    # the centre is evaluated after each chunk's last update, uncounted
-    centres = fit.batches(1)
-    assert list(centres) == ends
-    np.testing.assert_allclose(res.center_reward[0], [centres[e][1][0] for e in ends], rtol=1e-6)
-    np.testing.assert_allclose(centres[30][0][0], res.center_params[0], rtol=1e-6)
+    # the centre after each chunk: the next chunk's first update's fifth row; after the
+    # last, one evaluation of its own
+    alone = fit.batches(1)
+    assert list(alone) == [30]
+    seen = {e: (alone[e] if e in alone else (updates[e][0][4:], updates[e][1][4:]))
+            for e in ends}
+    np.testing.assert_allclose(res.center_reward[0], [seen[e][1][0] for e in ends], rtol=1e-6)
+    np.testing.assert_allclose(seen[30][0][0], res.center_params[0], rtol=1e-6)
+    for e in ends[:-1]:  # the fifth row is the centre of the state that update starts from
+        np.testing.assert_allclose(updates[e][0][4], seen[e][0][0], rtol=1e-6)
     assert int(res.final_fitness_state[0]) == 30
 
 
@@ -150,9 +162,9 @@ def test_a_resumed_run_evaluates_only_the_updates_after_its_checkpoint(tmp_path,
     chunks = []
 
     def counting(segment, *args):
-        def counted(carry, curves, start, lengths):
+        def counted(carry, curves, start, lengths, last):
             chunks.extend(range(int(start), int(start) + len(lengths)))
-            return segment(carry, curves, start, lengths)
+            return segment(carry, curves, start, lengths, last)
         return real(counted, *args)
 
     monkeypatch.setattr(driver, "run_segments", counting)
@@ -160,7 +172,7 @@ def test_a_resumed_run_evaluates_only_the_updates_after_its_checkpoint(tmp_path,
     resumed = jpgpe.optimize(s, again, jax.random.key(2), resume=True, **kw)
     assert chunks == [2, 3]
     # every update after the checkpoint once per run, none before it
-    counts = [c for c, p, _ in again.log if p.shape[0] == 4]
+    counts = [c for c, p, _ in again.log if p.shape[0] == 5]  # the population and the centre
     assert sorted(counts) == sorted(list(range(15, 30)) * 2)
     for field in ("best_so_far", "mean_reward", "center_reward", "best_params", "num_nonfinite"):
         np.testing.assert_array_equal(getattr(resumed, field), getattr(full, field), err_msg=field)
@@ -171,7 +183,7 @@ def test_a_resumed_run_evaluates_only_the_updates_after_its_checkpoint(tmp_path,
     chunks.clear()
     jpgpe.optimize(s, done, jax.random.key(2), resume=True, **kw)
     jax.effects_barrier()
-    assert chunks == [] and not [1 for _, p, _ in done.log if p.shape[0] == 4]
+    assert chunks == [] and not [1 for _, p, _ in done.log if p.shape[0] == 5]
 
 
 def test_bare_loop_passes_its_unroll_to_the_scan():

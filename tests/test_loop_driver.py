@@ -21,7 +21,8 @@ def _fake_run(lengths, size, done=0):
     """run_segments with a Python segment function; returns the event log."""
     events = []
 
-    def segment(carry, curves, start, seg_lengths):
+    def segment(carry, curves, start, seg_lengths, last):
+        assert bool(last) == (int(start) + size == len(lengths))
         assert len(seg_lengths) == size
         np.testing.assert_array_equal(seg_lengths, lengths[start:start + size])
         events.append(("dispatch", int(start), int(start) + size))
@@ -57,7 +58,9 @@ def test_segments_are_equal_and_end_at_every_checkpoint(chunks, every, done):
     stops = {e[2] for e in _fake_run([2] * chunks, size) if e[0] == "done"}
     checkpoints = {c for c in range(1, chunks + 1) if every and c % every == 0} | {chunks}
     assert checkpoints <= stops  # every checkpoint is handed to the host
-    done = (min(done, chunks - 1) // size) * size
+    done = min(done, chunks - 1)
+    size = driver.segment_size(chunks, every, done)  # a resume at any chunk count
+    assert done % size == 0 and chunks % size == 0
     starts = [e[1] for e in _fake_run([2] * chunks, size, done) if e[0] == "done"]
     assert starts == list(range(done, chunks, size))
 
@@ -83,9 +86,9 @@ def test_how_chunks_are_grouped_changes_no_result(monkeypatch, segments):
     real = driver.run_segments
 
     def spy(segment, *args):
-        def counted(carry, curves, start, lengths):
+        def counted(carry, curves, start, lengths, last):
             seen.append(int(start))
-            return segment(carry, curves, start, lengths)
+            return segment(carry, curves, start, lengths, last)
         return real(counted, *args)
 
     monkeypatch.setattr(driver, "SEGMENTS", segments)

@@ -33,8 +33,9 @@ def test_observation_statistics_are_carried_per_run():
     res = jpgpe.optimize(s, env_task, jax.random.key(0), num_evaluations=4 * 5, num_runs=3,
                          num_log_points=2, progress=False)
     stats = res.final_fitness_state
-    # 5 updates x 4 rollouts x 30 observations, centre evaluations not counted
-    np.testing.assert_allclose(np.asarray(stats.count), [5 * 4 * 30] * 3)
+    # 5 updates x (4 rollouts + the centre's, in the same batch) x 30 observations; the
+    # centre's separate evaluation at the end of each segment is not counted
+    np.testing.assert_allclose(np.asarray(stats.count), [5 * 5 * 30] * 3)
     assert np.asarray(stats.mean).shape == (3, 2)
     assert res.center_params.shape == (3, env_task.num_params)
     params = env_task.unflatten(res.center_params[0])

@@ -28,10 +28,11 @@ class Segment(NamedTuple):
     curves: object
 
 
-def segment_size(num_chunks: int, every: int | None = None) -> int:
+def segment_size(num_chunks: int, every: int | None = None, done: int = 0) -> int:
     """Chunks per segment: the largest divisor of ``num_chunks`` (and of ``every``, the
-    checkpoint interval, if given) that is at most ``num_chunks // SEGMENTS`` (or 1)."""
-    whole = num_chunks if every is None else np.gcd(num_chunks, every)
+    checkpoint interval, if given, and of ``done``, the chunks a resumed run has done) that
+    is at most ``num_chunks // SEGMENTS`` (or 1)."""
+    whole = int(np.gcd.reduce([num_chunks] + ([every] if every else []) + ([done] if done else [])))
     cap = max(1, num_chunks // SEGMENTS)
     return max(d for d in range(1, min(whole, cap) + 1) if whole % d == 0)
 
@@ -41,8 +42,9 @@ def run_segments(segment: Callable, carry, curves, lengths: np.ndarray, size: in
     """Run chunks ``done ..`` of ``lengths`` (updates per chunk), ``size`` at a time;
     ``on_done(segment)`` for each finished one. ``done`` is a multiple of ``size``.
 
-    ``segment(carry, curves, start, lengths)`` is the compiled segment of chunks
-    ``start .. start + size - 1``. Returns the final ``(carry, curves)``.
+    ``segment(carry, curves, start, lengths, last)`` is the compiled segment of chunks
+    ``start .. start + size - 1`` (``last``: it ends the call). Returns the final
+    ``(carry, curves)``.
     """
     if done % size:
         raise ValueError(f"segments of {size} chunks cannot start at chunk {done}")
@@ -50,7 +52,8 @@ def run_segments(segment: Callable, carry, curves, lengths: np.ndarray, size: in
     for start in range(done, len(lengths), size):
         stop = start + size
         ahead = Segment(start, stop, *segment(carry, curves, np.int32(start),
-                                              np.asarray(lengths[start:stop], np.int32)))
+                                              np.asarray(lengths[start:stop], np.int32),
+                                              np.bool_(stop == len(lengths))))
         carry, curves = ahead.carry, ahead.curves
         if pending is not None:
             _finish(pending, on_done)

@@ -7,8 +7,11 @@
   ``evaluate(params, key, state) -> (values, state)`` (a :class:`jpgpe.rl.EnvTask`); the
   state is carried from update to update, per run, and checkpointed with the rest.
 
-``params`` is one run's ``(P, n)`` batch, ``values`` its ``(P,)`` real numbers. Every kind
-becomes a :class:`Fitness` whose ``evaluate`` has the stateful signature.
+``params`` is one run's ``(P, n)`` batch, ``values`` its ``(P,)`` real numbers. A stateful
+fitness gets ``P + 1`` rows in ``optimize``: the population and, last, the search centre
+(whose value is the logged centre reward; one rollout call instead of two), except where
+``shard="pairs"`` splits the samples. Every kind becomes a :class:`Fitness` whose
+``evaluate`` has the stateful signature.
 """
 from __future__ import annotations
 

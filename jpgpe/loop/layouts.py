@@ -29,12 +29,14 @@ class Layout(NamedTuple):
     """A checked layout: where the carry lives, and one update's samples.
 
     ``place_ask(population, ask_state)`` and ``place_values(values)`` are called inside the
-    compiled update (on one run's arrays, inside ``vmap``).
+    compiled update (on one run's arrays, inside ``vmap``); ``splits_samples``: whether they
+    split each update's samples over devices.
     """
 
     place_carry: Callable
     place_ask: Callable
     place_values: Callable
+    splits_samples: bool = False
 
 
 def _identity(tree):
@@ -76,7 +78,7 @@ def make_layout(shard, strategy: Strategy, num_runs: int, devices=None) -> Layou
         return Layout(place_carry, _identity_ask, _identity)
     split = NamedSharding(mesh, PartitionSpec("pairs"))
     constrain = lambda x: jax.lax.with_sharding_constraint(x, split)  # noqa: E731
-    return Layout(place_carry, _split_ask(strategy, constrain), constrain)
+    return Layout(place_carry, _split_ask(strategy, constrain), constrain, True)
 
 
 def _split_ask(strategy: Strategy, constrain: Callable) -> Callable:

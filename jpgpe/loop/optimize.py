@@ -113,7 +113,8 @@ def optimize(strategy, fitness_fn: Callable[[Array], Array], key, *, num_evaluat
     schedule = checks.schedule(num_evaluations // strategy.population_size, num_log_points)
     progs = programs.programs(strategy, fitness_fn, sign, shard, num_runs, unroll)
     if not progs.checked:
-        fitness.check(progs.fitness, strategy.population_size, strategy.num_params, dtype)
+        rows = strategy.population_size + steps.center_in_batch(progs.fitness, progs.layout)
+        fitness.check(progs.fitness, rows, strategy.num_params, dtype)
         progs.checked.append(True)
 
     carry, curves = first_carry(progs, strategy, key, num_runs, hp, len(schedule), warm_start,
@@ -134,10 +135,10 @@ def optimize(strategy, fitness_fn: Callable[[Array], Array], key, *, num_evaluat
         bar.advance(seg.stop, seg.carry.best_reward)
         saver.after_segment(seg.stop, seg.carry, seg.curves)
 
+    size = saver.segment_size(done)
     segment = functools.partial(progs.segment, int(schedule.min()),
-                                bool(schedule.max() > schedule.min()), saver.segment_size)
-    carry, curves = driver.run_segments(segment, carry, curves, schedule, saver.segment_size,
-                                        done, on_done)
+                                bool(schedule.max() > schedule.min()), size)
+    carry, curves = driver.run_segments(segment, carry, curves, schedule, size, done, on_done)
     bar.close()
     return results.make_result(carry, curves, evaluations, sign, strategy, hp,
                                progs.center(carry.state))
@@ -178,10 +179,10 @@ class _Checkpointer:
         carry, curves = jax.tree.map(jnp.asarray, (carry, curves))
         return carry, curves, int(extra["chunks_done"])
 
-    @property
-    def segment_size(self) -> int:
-        """Chunks per segment: segments end at every checkpoint."""
-        return driver.segment_size(self.num_chunks, None if self.path is None else self.every)
+    def segment_size(self, done: int) -> int:
+        """Chunks per segment from ``done`` chunks on: segments end at every checkpoint."""
+        return driver.segment_size(self.num_chunks, None if self.path is None else self.every,
+                                   done)
 
     def after_segment(self, done: int, carry, curves) -> None:
         if self.path is not None and (done % self.every == 0 or done == self.num_chunks):

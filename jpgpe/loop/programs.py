@@ -27,10 +27,10 @@ class Programs(NamedTuple):
       (:func:`jpgpe.loop.keys.run_keys`), the strategy's ``init`` and the fitness's
       ``init_state`` (with ``fold_in(key, 1)``), vmapped over runs, and empty curves of
       ``num_points`` (static) points: one program, one dispatch.
-    * ``segment(base, longer, size, carry, curves, start, lengths) -> (carry, curves)``:
-      ``size`` chunks from ``start`` of ``lengths`` updates each, ``base`` or (if ``longer``)
-      ``base + 1`` (the first three static, one compilation per schedule), vmapped over
-      runs (:func:`jpgpe.loop.steps.make_chunk`, :func:`~jpgpe.loop.steps.make_segment`).
+    * ``segment(base, longer, size, carry, curves, start, lengths, last) -> (carry,
+      curves)``: ``size`` chunks from ``start`` of ``lengths`` updates each, ``base`` or (if
+      ``longer``) ``base + 1`` (the first three static, one compilation per schedule);
+      ``last``: whether it is the call's last segment; vmapped over runs (:func:`jpgpe.loop.steps.make_chunk`, :func:`~jpgpe.loop.steps.make_segment`).
     * ``center(states) -> (R, n)``: every run's search center.
     * ``checked``: a list that holds ``True`` once the fitness passed
       :func:`jpgpe.loop.fitness.check` (a cached configuration is checked once).
@@ -60,10 +60,12 @@ def build(strategy, fitness_fn: Callable, sign: float, shard, num_runs: int,
                                  fitness_states)
         return carry, results.empty_curves(num_runs, num_points, strategy.dtype)
 
-    def segment(base, longer, size, carry, curves, start, lengths):
+    def segment(base, longer, size, carry, curves, start, lengths, last):
         chunk = steps.make_chunk(strategy, fit, sign, layout, unroll, base, longer)
-        run = steps.make_segment(chunk, size)
-        return jax.vmap(run, in_axes=(0, 0, None, None))(carry, curves, start, lengths)
+        end = steps.center_value(strategy, fit, sign) if steps.center_in_batch(fit, layout) else None
+        run = steps.make_segment(chunk, size, end)
+        return jax.vmap(run, in_axes=(0, 0, None, None, None))(carry, curves, start, lengths,
+                                                               last)
 
     return Programs(layout, fit, jax.jit(start, static_argnums=2),
                     jax.jit(segment, static_argnums=(0, 1, 2)),

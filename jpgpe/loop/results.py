@@ -73,6 +73,20 @@ def write_points(curves: Curves, start, mean, center_value, best_reward) -> Curv
                     for c, v in zip(curves, (mean, center_value, best_reward))))
 
 
+def shift_centers(curves: Curves, start, before, end_value, last) -> Curves:
+    """Centre values given as the centre *before* chunks ``start, start + 1, ...``
+    (``before``) moved to the points they belong to, ``start - 1, ...``; the point before
+    ``start = 0`` does not exist and is dropped; where ``last``, ``end_value`` is the last
+    point's."""
+    num_points = curves.center_reward.shape[0]
+    points = start - 1 + jnp.arange(before.shape[0])
+    center = curves.center_reward.at[jnp.where(points < 0, num_points, points)].set(
+        before, mode="drop")
+    center = jnp.where(last, center.at[num_points - 1].set(end_value.astype(center.dtype)),
+                       center)
+    return curves._replace(center_reward=center)
+
+
 def make_result(carry, curves: Curves, evaluations: np.ndarray, sign: float, strategy,
                 hyperparams, center_params) -> OptimizeResult:
     """The :class:`OptimizeResult` of the final carry and the logged curves (rewards turned

@@ -31,32 +31,58 @@ def ask_evaluate_tell(strategy: Strategy, fitness_fn: Callable, sign: float = 1.
     update = update_with_fitness_state(strategy, fit, sign, layout)
 
     def step(state, key):
-        state, _, population, rewards = update(state, (), key)
+        state, _, population, rewards, _ = update(state, (), key)
         return state, population, rewards
 
     return step
 
 
 def update_with_fitness_state(strategy: Strategy, fit: fitness.Fitness, sign: float = 1.0,
-                              layout=None) -> Callable:
-    """``update(state, fitness_state, key) -> (state, fitness_state, population, rewards)``.
+                              layout=None, with_center: bool = False) -> Callable:
+    """``update(state, fitness_state, key) -> (state, fitness_state, population, rewards,
+    center)``.
 
     ``rewards = sign * values`` are maximised by the strategy. A keyed or stateful fitness
     evaluates with ``fold_in(key, 1)``; the strategy asks with ``key`` itself, so a plain
     fitness sees exactly the samples it always did. ``layout`` (a
-    :class:`jpgpe.loop.layouts.Layout`) places the samples over devices.
+    :class:`jpgpe.loop.layouts.Layout`) places the samples over devices. With
+    ``with_center`` the search centre of ``state`` is evaluated as one more row of the same
+    batch and ``center`` is its reward (else None).
     """
     place_ask = layout.place_ask if layout is not None else (lambda pop, ask: (pop, ask))
     place_values = layout.place_values if layout is not None else (lambda values: values)
 
     def update(state, fitness_state, key):
         population, ask_state = place_ask(*strategy.ask(key, state))
-        values, fitness_state = fit.evaluate(population, jax.random.fold_in(key, 1),
-                                             fitness_state)
-        rewards = sign * place_values(jnp.asarray(values).astype(population.dtype))
-        return strategy.tell(state, ask_state, rewards), fitness_state, population, rewards
+        rows = population
+        if with_center:
+            rows = jnp.concatenate([population, strategy.center(state)[None]])
+        values, fitness_state = fit.evaluate(rows, jax.random.fold_in(key, 1), fitness_state)
+        values = sign * jnp.asarray(values).astype(population.dtype)
+        center = values[-1] if with_center else None
+        rewards = place_values(values[:population.shape[0]] if with_center else values)
+        return strategy.tell(state, ask_state, rewards), fitness_state, population, rewards, center
 
     return update
+
+
+def center_in_batch(fit: fitness.Fitness, layout=None) -> bool:
+    """Whether the loop evaluates the search centre as one more row of every update's batch:
+    for a stateful fitness (rollouts: their cost is paid per call and hardly grows with
+    the rows), unless the layout splits each update's samples over devices."""
+    return fit.kind == "stateful" and not (layout is not None and layout.splits_samples)
+
+
+def center_value(strategy: Strategy, fit: fitness.Fitness, sign: float) -> Callable:
+    """``value(carry) -> reward`` of the centre of a run's state: one separate, uncounted
+    evaluation with ``fold_in(key, 2)`` whose fitness state is dropped."""
+    def value(carry):
+        center = strategy.center(carry.state)
+        values, _ = fit.evaluate(center[None], jax.random.fold_in(carry.key, 2),
+                                 carry.fitness_state)
+        return sign * jnp.asarray(values)[0].astype(center.dtype)
+
+    return value
 
 
 def bare_loop(strategy: Strategy, fitness_fn: Callable, num_updates: int,
@@ -104,16 +130,17 @@ def init_carry(states, keys: Array, num_params: int, dtype, fitness_states=()) -
 
 def open_tally(carry: Carry) -> Array:
     """A chunk's running tally of one run, ``[best reward, sum of update means, non-finite
-    count]``: one small array, so that every update changes it in one operation."""
+    count, centre reward at the chunk's first update]``: one small array, so that every
+    update changes it in one operation."""
     zero = jnp.zeros((), carry.best_reward.dtype)
-    return jnp.stack([carry.best_reward, zero, zero])
+    return jnp.stack([carry.best_reward, zero, zero, zero])
 
 
-def close_tally(carry: Carry, tally: Array) -> tuple[Carry, Array]:
+def close_tally(carry: Carry, tally: Array) -> tuple[Carry, Array, Array]:
     """The carry with the chunk's best reward and non-finite count (exact below 2**24 per
-    chunk) folded in, and the sum of its updates' mean rewards."""
+    chunk) folded in; the sum of its updates' mean rewards; its first centre reward."""
     return carry._replace(best_reward=tally[0], num_nonfinite=carry.num_nonfinite
-                          + tally[2].astype(jnp.int32)), tally[1]
+                          + tally[2].astype(jnp.int32)), tally[1], tally[3]
 
 
 def track(carry: Carry, tally: Array, state, fitness_state, key, population, rewards):
@@ -127,7 +154,7 @@ def track(carry: Carry, tally: Array, state, fitness_state, key, population, rew
     count = finite.sum()
     mean = jnp.sum(jnp.where(finite, rewards, 0.0)) / jnp.maximum(count, 1)
     tally = jnp.stack([jnp.where(better, ranked[i], tally[0]), tally[1] + mean,
-                       tally[2] + (rewards.shape[0] - count)])
+                       tally[2] + (rewards.shape[0] - count), tally[3]])
     return carry._replace(state=state, key=key, fitness_state=fitness_state,
                           best_params=jnp.where(better, population[i], carry.best_params)), tally
 
@@ -140,47 +167,59 @@ def make_chunk(strategy: Strategy, fitness_fn, sign: float, layout=None, unroll:
     updates in one ``lax.scan`` (``unroll`` per loop iteration) and, if ``longer``, one more
     where the traced ``length`` is ``base + 1`` (a schedule of chunks of two lengths, one
     program). The mean reward is the mean over its updates of each update's mean finite
-    reward. The center's value (``sign``-adjusted, i.e. a reward) is one extra, uncounted
-    evaluation, with ``fold_in(key, 2)`` and without keeping the fitness state it returns.
+    reward. The center value (a reward, uncounted) is that of the centre after the chunk
+    (:func:`center_value`), or, where :func:`center_in_batch`, that of the centre before
+    it, from the extra row of its first update (:func:`make_segment` shifts it back).
     """
     fit = fitness_fn if isinstance(fitness_fn, fitness.Fitness) else fitness.as_fitness(fitness_fn)
-    step = update_with_fitness_state(strategy, fit, sign, layout)
+    in_batch = center_in_batch(fit, layout)
+    step = update_with_fitness_state(strategy, fit, sign, layout, with_center=in_batch)
+    value = center_value(strategy, fit, sign)
 
-    def update(pair, _):
+    def update(pair, j):
         carry, tally = pair
         key, key_ask = jax.random.split(carry.key)
-        state, fitness_state, population, rewards = step(carry.state, carry.fitness_state,
-                                                         key_ask)
-        return track(carry, tally, state, fitness_state, key, population, rewards), None
+        state, fitness_state, population, rewards, center = step(
+            carry.state, carry.fitness_state, key_ask)
+        carry, tally = track(carry, tally, state, fitness_state, key, population, rewards)
+        if in_batch:
+            tally = tally.at[3].set(jnp.where(j == 0, center, tally[3]))
+        return (carry, tally), None
 
     def chunk(carry: Carry, length):
         pair = (carry, open_tally(carry))
-        pair, _ = jax.lax.scan(update, pair, None, length=base, unroll=unroll)
+        pair, _ = jax.lax.scan(update, pair, jnp.arange(base) if in_batch else None,
+                               length=base, unroll=unroll)
         if longer:
-            pair = jax.lax.cond(length > base, lambda p: update(p, None)[0], lambda p: p, pair)
-        carry, total = close_tally(*pair)
-        center = strategy.center(carry.state)
-        values, _ = fit.evaluate(center[None], jax.random.fold_in(carry.key, 2),
-                                 carry.fitness_state)
-        center_value = jnp.asarray(values)[0].astype(center.dtype)
-        return carry, (total / length, sign * center_value)
+            pair = jax.lax.cond(length > base, lambda p: update(p, base)[0], lambda p: p, pair)
+        carry, total, first_center = close_tally(*pair)
+        return carry, (total / length, first_center if in_batch else value(carry))
 
     return chunk
 
 
-def make_segment(chunk: Callable, size: int) -> Callable:
-    """``segment(carry, curves, start, lengths) -> (carry, curves)`` for one run.
+def make_segment(chunk: Callable, size: int, end_value: Callable | None = None) -> Callable:
+    """``segment(carry, curves, start, lengths, last) -> (carry, curves)`` for one run.
 
-    Runs the ``size`` chunks ``start .. start + size - 1`` of ``lengths`` updates (``start``
-    and ``lengths`` traced, so one compilation serves every segment) in a ``lax.scan`` and
-    writes their log points into columns ``start ..`` of ``curves`` (:class:`results.Curves`).
+    Runs the ``size`` chunks ``start .. start + size - 1`` of ``lengths`` updates (``start``,
+    ``lengths`` and ``last`` traced, so one compilation serves every segment) in a
+    ``lax.scan`` and writes their log points into columns ``start ..`` of ``curves``
+    (:class:`results.Curves`). With ``end_value`` (a chunk that reports the centre before
+    it), the centre value of point k is that of chunk k + 1, written by the segment that
+    runs it; the last point's comes from ``end_value(carry)``, evaluated only where
+    ``last`` (the call's last segment).
     """
     def body(carry, length):
         carry, (mean, center_value) = chunk(carry, length)
         return carry, jnp.stack([mean, center_value, carry.best_reward])  # one write, not 3
 
-    def segment(carry: Carry, curves, start, lengths):
+    def segment(carry: Carry, curves, start, lengths, last):
         carry, points = jax.lax.scan(body, carry, lengths, length=size)
-        return carry, results.write_points(curves, start, *points.T)
+        mean, center, best = points.T
+        curves = results.write_points(curves, start, mean, center, best)
+        if end_value is None:
+            return carry, curves
+        return carry, results.shift_centers(curves, start, center, jax.lax.cond(
+            last, end_value, lambda c: jnp.full((), jnp.nan, best.dtype), carry), last)
 
     return segment

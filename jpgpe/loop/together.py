@@ -85,7 +85,7 @@ def _joint_chunk(strategies, fit: fitness.Fitness, sign: float, counts, unroll: 
         if longer:
             pair = jax.lax.cond(length > base, lambda p: update(p, None)[0], lambda p: p, pair)
         closed = [close_tallies(c, t) for c, t in zip(*pair)]
-        carries, totals = tuple(c for c, _ in closed), [t for _, t in closed]
+        carries, totals = tuple(c[0] for c in closed), [c[1] for c in closed]
         centers = jnp.concatenate([jax.vmap(s.center)(c.state)[:, None]
                                    for s, c in zip(strategies, carries)])
         values = evaluate(centers, jnp.concatenate([c.key for c in carries]), 2)[:, 0]
@@ -102,7 +102,7 @@ def _segment_program(strategies: tuple, fitness_fn, sign: float, counts: tuple, 
     fit = fitness.as_fitness(fitness_fn)
     write = jax.vmap(results.write_points, in_axes=(0, None, 1, 1, 1))
 
-    def segment(base, longer, size, joint, curves, start, lengths):
+    def segment(base, longer, size, joint, curves, start, lengths, last):
         chunk = _joint_chunk(strategies, fit, sign, counts, unroll, base, longer)
 
         def body(carries, length):

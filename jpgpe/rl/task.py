@@ -11,7 +11,8 @@ The protocol a loop uses: ``init_state(key) -> state``, then each update
 ``normalize_obs`` the :class:`~.running_stats.RunningStats` of every observation the
 policies have seen so far. ``evaluate`` normalises with the state it is given (the
 statistics before this update) and returns them merged with the observations of the
-whole population in this update.
+whole batch in this update (in ``jpgpe.optimize`` the population and the search centre,
+its last row: :mod:`jpgpe.loop.fitness`).
 """
 from __future__ import annotations
 
