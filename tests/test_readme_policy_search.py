@@ -33,5 +33,6 @@ def test_readme_policy_search_snippet_runs(capsys):
     assert result.center_params.shape == (2, task.num_params) == (2, 4)
     params = namespace["policy_params"]
     assert params["kernel"].shape == (3, 1) and params["bias"].shape == (1,)
-    printed = float(capsys.readouterr().out.split()[-1])
-    assert np.isfinite(printed) and 0 <= printed <= 20
+    printed = np.array(capsys.readouterr().out.strip().strip("[]").split(), float)
+    assert printed.shape == (2,)  # one return per run
+    assert np.all(np.isfinite(printed)) and np.all((0 <= printed) & (printed <= 20))

@@ -127,18 +127,39 @@ def test_importing_jpgpe_rl_loads_no_optional_package():
     assert out.returncode == 0, out.stdout + out.stderr
 
 
-@pytest.mark.parametrize("cuda, given, want", [
-    (False, {}, "jax"), (True, {}, None), (False, {"impl": "warp"}, "warp")])
-def test_from_playground_picks_the_jax_backend_without_cuda(monkeypatch, cuda, given, want):
+@pytest.mark.parametrize("given, warp, want", [
+    ({}, False, "jax"), ({}, True, "jax"), ({"impl": "jax"}, False, "jax"),
+    ({"impl": "warp"}, True, "warp")])
+def test_from_playground_runs_mjx_in_jax_unless_warp_is_asked_for(monkeypatch, given, warp,
+                                                                   want):
+    """MJX in JAX on every machine (a CUDA GPU too, where Playground's own default is
+    Warp); Warp only when asked for and installed."""
     registry = pytest.importorskip("mujoco_playground").registry
     seen = {}
-    monkeypatch.setattr(envs, "_has_cuda", lambda: cuda)
+    monkeypatch.setattr(envs, "_has_warp", lambda: warp)
     monkeypatch.setattr(registry, "load",
                         lambda name, config_overrides=None: seen.update(
                             name=name, overrides=config_overrides))
     rl.from_playground("CartpoleSwingup", **given, episode_length=7)
     assert seen["name"] == "CartpoleSwingup"
-    assert seen["overrides"].get("impl") == want and seen["overrides"]["episode_length"] == 7
+    assert seen["overrides"]["impl"] == want and seen["overrides"]["episode_length"] == 7
+
+
+def test_from_playground_on_a_gpu_without_warp_says_what_to_do(monkeypatch):
+    """The CUDA machine without warp-lang that used to fail inside MJX: the default runs
+    (MJX in JAX), and asking for Warp says how to get it."""
+    registry = pytest.importorskip("mujoco_playground").registry
+    monkeypatch.setattr(envs, "_has_warp", lambda: False)
+    monkeypatch.setattr(jax, "devices", lambda *a: ["cuda:0"])  # a CUDA backend, simulated
+    seen = {}
+    monkeypatch.setattr(registry, "load", lambda name, config_overrides=None: seen.update(
+        overrides=config_overrides))
+    rl.from_playground("PendulumSwingup")
+    assert seen["overrides"]["impl"] == "jax"
+    with pytest.raises(ImportError, match="pip install warp-lang"):
+        rl.from_playground("PendulumSwingup", impl="warp")
+    with pytest.raises(ValueError, match=r"impl must be one of \('jax', 'warp'\)"):
+        rl.from_playground("PendulumSwingup", impl="cuda")
     with pytest.raises(ValueError, match="unknown Playground environment 'Nope'; allowed:.*"
                                          "PendulumSwingup"):
         rl.from_playground("Nope")

@@ -1,5 +1,5 @@
 """MuJoCo Playground environments through jpgpe.rl (skipped without the rl extra): loading on a
-CPU picks MJX's JAX backend, sizes are discovered, and a tiny population evaluates."""
+machine picks MJX's JAX backend, sizes are discovered, and a tiny population evaluates."""
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -10,9 +10,7 @@ from jpgpe import rl
 pytest.importorskip("mujoco_playground")
 
 
-def test_playground_on_cpu_uses_mjx_in_jax():
-    if rl.envs._has_cuda():
-        pytest.skip("a CUDA GPU is present: Playground keeps its default backend")
+def test_playground_uses_mjx_in_jax():
     for name, obs_size in (("PendulumSwingup", 3), ("CartpoleSwingupSparse", 5)):
         env = rl.from_playground(name)
         assert env.mjx_model.impl.value == "jax"

@@ -275,3 +275,27 @@ def test_evaluate_jits_and_vmaps_over_runs():
         np.testing.assert_allclose(np.asarray(new.var[r]), np.asarray(s.var), rtol=1e-6)
     assert task.num_params == 3 and task.init_params(KEY).shape == (3,)
     assert set(task.unflatten(params[0, 0])) == {"kernel", "bias"}
+
+
+def test_a_result_is_scored_run_by_run_with_its_own_statistics():
+    """evaluate_result scores each run's final centre on the same seeds, normalised with
+    that run's statistics (as evaluate_policy with them), and a normalising task scored
+    without statistics is an error, not a silent evaluation without normalisation."""
+    import jpgpe
+
+    env = PointMass()
+    task = rl.EnvTask(env, POLICY, episode_length=20, normalize_obs=True)
+    s = jpgpe.SysMPGPE(task.num_params, (-1.0, 1.0), num_pairs=2)
+    res = jpgpe.optimize(s, task, KEY, num_evaluations=4 * 3, num_runs=3, progress=False)
+    got = np.asarray(task.evaluate_result(res, KEY, num_episodes=3))
+    assert got.shape == (3,)
+    for r in range(3):
+        own = jax.tree.map(lambda x: x[r], res.final_fitness_state)
+        want = float(task.evaluate_policy(res.center_params[r], KEY, 3, own))
+        assert got[r] == pytest.approx(want, rel=1e-5)
+        assert want == pytest.approx(reference(env, POLICY, res.center_params[r][None], KEY, 3,
+                                               20, stats=own)[0][0], rel=1e-4)
+    with pytest.raises(ValueError, match="this task normalises observations: pass state="):
+        task.evaluate_policy(res.center_params[0], KEY)
+    plain = rl.EnvTask(env, POLICY, episode_length=20)
+    assert np.asarray(plain.evaluate_result(res, KEY)).shape == (3,)

@@ -14,6 +14,8 @@ with the structure, shapes and dtypes of ``reset``'s: ``lax.scan`` carries it.
 """
 from __future__ import annotations
 
+import importlib.util
+import logging
 import numbers
 from collections.abc import Mapping
 from typing import Any, NamedTuple
@@ -22,6 +24,7 @@ import jax
 import jax.numpy as jnp
 
 PROTOCOL_FIELDS = ("obs", "reward", "done")
+_LOG = logging.getLogger("jpgpe.rl")
 INSTALL_HINT = 'pip install "jpgpe[rl]" (MuJoCo Playground, package playground, Python >= 3.11)'
 
 
@@ -147,20 +150,24 @@ class _Obs(NamedTuple):
     obs: Any
 
 
-def _has_cuda() -> bool:
-    """Whether JAX sees a CUDA GPU (Playground's Warp backend needs one)."""
-    try:
-        return len(jax.devices("cuda")) > 0
-    except RuntimeError:
-        return False
+#: the MJX implementations ``from_playground`` takes: MJX in JAX, or NVIDIA Warp (CUDA only)
+PLAYGROUND_IMPLS = ("jax", "warp")
 
 
-def from_playground(name: str, **config_overrides):
+def _has_warp() -> bool:
+    """Whether NVIDIA Warp (package ``warp-lang``) can be imported."""
+    return importlib.util.find_spec("warp") is not None
+
+
+def from_playground(name: str, impl: str | None = None, **config_overrides):
     """The MuJoCo Playground environment ``name`` (``registry.load``) with these overrides.
 
-    Without a CUDA GPU, ``impl="jax"`` (MJX in JAX) is selected unless ``impl`` is given:
-    Playground's default backend is Warp. Needs the ``rl`` extra; raises ``ImportError``
-    saying how to install it, ``ValueError`` for an unknown name.
+    ``impl``: the MJX implementation, ``"jax"`` (the default on every machine: MJX in JAX,
+    what jpgpe's batched rollouts are built for) or ``"warp"`` (Playground's own default
+    on a CUDA GPU; needs ``warp-lang``, else ``ImportError`` saying so). Environments
+    without an ``impl`` setting ignore it. The backend that runs is logged (logger
+    ``jpgpe.rl``) and is ``env.mjx_model.impl``. Needs the ``rl`` extra; raises
+    ``ImportError`` saying how to install it, ``ValueError`` for an unknown name or impl.
     """
     try:
         from mujoco_playground import registry
@@ -170,8 +177,14 @@ def from_playground(name: str, **config_overrides):
     if name not in registry.ALL_ENVS:
         raise ValueError(f"unknown Playground environment {name!r}; allowed: "
                          f"{sorted(registry.ALL_ENVS)}")
+    impl = "jax" if impl is None else impl
+    if impl not in PLAYGROUND_IMPLS:
+        raise ValueError(f"impl must be one of {PLAYGROUND_IMPLS} (or None: 'jax'), got {impl!r}")
+    if impl == "warp" and not _has_warp():
+        raise ImportError("impl='warp' needs NVIDIA Warp on a CUDA GPU: pip install warp-lang "
+                          "(or impl='jax', MJX in JAX, which needs nothing more)")
     overrides = dict(config_overrides)
-    if "impl" in registry.get_default_config(name) and "impl" not in overrides \
-            and not _has_cuda():
-        overrides["impl"] = "jax"
+    if "impl" in registry.get_default_config(name):
+        overrides["impl"] = impl
+        _LOG.info("from_playground(%r): MJX implementation %r", name, impl)
     return registry.load(name, config_overrides=overrides or None)

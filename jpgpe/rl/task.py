@@ -136,17 +136,37 @@ class EnvTask:
         """Mean return () of one flat vector ``(num_params,)`` over ``num_episodes``
         (default this task's) episodes with reset keys split from ``key``.
 
-        ``state``: the statistics to normalise with (pass the loop's final evaluation state
-        when ``normalize_obs``; default :meth:`init_state`, no normalisation).
+        ``state``: the statistics to normalise with, required when ``normalize_obs`` (one
+        run's final evaluation state; :meth:`evaluate_result` scores every run with its own).
         """
         num_episodes = positive_int("num_episodes", self.num_episodes if num_episodes is None
                                     else num_episodes)
         if jnp.shape(params) != (self.num_params,):
             raise ValueError(f"params must be one flat vector ({self.num_params},), got "
                              f"shape {jnp.shape(params)}")
+        if state is None and self.normalize_obs:
+            raise ValueError("this task normalises observations: pass state= (the run's "
+                             "statistics, e.g. one run of result.final_fitness_state), or "
+                             "score a whole result with task.evaluate_result(result, key)")
         state = self.init_state() if state is None else state
         self._check_state(state)
         return self._policy_jit(params, key, state, num_episodes)
+
+    def evaluate_result(self, result, key, num_episodes=None) -> jax.Array:
+        """Mean return ``(R,)`` of every run's final centre (``result.center_params``) over
+        ``num_episodes`` episodes of reset keys split from ``key`` (the same for every run),
+        each normalised with its own run's statistics (``result.final_fitness_state``)."""
+        num_episodes = positive_int("num_episodes", self.num_episodes if num_episodes is None
+                                    else num_episodes)
+        centers = jnp.asarray(result.center_params)
+        if centers.ndim != 2 or centers.shape[1] != self.num_params:
+            raise ValueError(f"result.center_params must be (runs, {self.num_params}), got "
+                             f"shape {centers.shape}: a result of this task?")
+        states = result.final_fitness_state
+        if not self.normalize_obs:
+            return jax.vmap(lambda c: self._policy_jit(c, key, (), num_episodes))(centers)
+        self._check_state(jax.tree.map(lambda x: x[0], states))
+        return jax.vmap(lambda c, st: self._policy_jit(c, key, st, num_episodes))(centers, states)
 
     # ---- implementation --------------------------------------------------------------------
     def _check_batch(self, params) -> None:
