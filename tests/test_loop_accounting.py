@@ -210,10 +210,16 @@ class FakeBar:
 
     def __init__(self, total, initial, **kw):
         self.total, self.initial, self.kw, self.updates, self.postfix = total, initial, kw, [], []
+        self.n, self.resets = initial, []
         FakeBar.made.append(self)
 
     def update(self, n):
         self.updates.append(n)
+        self.n += n
+
+    def reset(self):
+        self.resets.append(self.n)
+        self.n = 0
 
     def set_postfix(self, refresh=True, **kw):
         self.postfix.append((kw, refresh))
@@ -234,10 +240,13 @@ def test_the_progress_bar_counts_evaluations_per_run_and_shows_the_best(monkeypa
     kw = dict(num_evaluations=4 * 30, num_runs=2, num_log_points=4, maximize=False)
     res = jpgpe.optimize(s, fit, jax.random.key(0), progress=True, **kw)
     bar, = FakeBar.made
-    assert (bar.total, bar.initial) == (120, 0) and bar.kw["unit"] == "eval"
-    assert sum(bar.updates) == 120 and all(n > 0 for n in bar.updates)
+    assert bar.total == 120 and bar.kw["unit"] == "eval"
+    assert bar.kw["postfix"] == "compiling…" and bar.resets == [0]
+    # the first segment (compiled, then run) restarts the bar's clock at its count, 28
+    assert bar.initial == 28 and bar.n == 120
+    assert 28 + sum(bar.updates) == 120 and all(n > 0 for n in bar.updates)
     # every update ends at a chunk boundary: 28, 60, 88 or 120 evaluations
-    assert set(np.cumsum(bar.updates)) <= {28, 60, 88, 120}
+    assert set(28 + np.cumsum(bar.updates)) <= {28, 60, 88, 120}
     (last, refresh) = bar.postfix[-1]
     assert refresh is False and last == {"best": f"{res.best_reward.min():.6g}"}
     assert float(last["best"]) > 0  # in fitness units, not the negated rewards

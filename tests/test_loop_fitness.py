@@ -134,3 +134,29 @@ def test_center_takes_the_batched_final_states(make, runs):
     np.testing.assert_array_equal(s.center(res.final_state), res.center_params)
     one = jax.tree.map(lambda x: x[0], res.final_state)
     np.testing.assert_array_equal(s.center(one), res.center_params[0])
+
+
+def test_some_nonfinite_values_warn_with_their_count():
+    """NaNs in some runs are reported (how many runs, how many values), not only a run
+    that saw nothing finite."""
+    def fitness(x):  # NaN wherever the first coordinate is above 1
+        return jnp.where(x[:, 0] > 1.0, jnp.nan, -jnp.sum(x ** 2, axis=-1))
+
+    s = jpgpe.PGPE(3, (-3.0, 3.0))
+    with pytest.warns(RuntimeWarning, match=r"runs got non-finite fitness values \(\d+ in all"):
+        res = jpgpe.optimize(s, fitness, jax.random.key(0), num_evaluations=2 * 30, num_runs=3,
+                             progress=False)
+    assert res.num_nonfinite.sum() > 0
+
+
+def test_maximize_takes_only_a_bool_and_a_checkpoint_is_not_overwritten(tmp_path):
+    s = jpgpe.PGPE(3, (-3.0, 3.0))
+    sphere = lambda x: -jnp.sum(x ** 2, axis=-1)  # noqa: E731
+    with pytest.raises(TypeError, match="maximize must be True or False, got 'no'"):
+        jpgpe.optimize(s, sphere, jax.random.key(0), num_evaluations=20, maximize="no")
+    path = str(tmp_path / "c.npz")
+    kw = dict(num_evaluations=20, progress=False, checkpoint_path=path)
+    jpgpe.optimize(s, sphere, jax.random.key(0), **kw)
+    with pytest.raises(FileExistsError, match="exists: pass resume=True"):
+        jpgpe.optimize(s, sphere, jax.random.key(0), **kw)
+    jpgpe.optimize(s, sphere, jax.random.key(0), resume=True, **kw)  # continuing is allowed

@@ -50,7 +50,7 @@ def optimize(strategy, fitness_fn: Callable[[Array], Array], key, *, num_evaluat
         updates)`` chunks of equal length (within one update).
       progress: show a progress bar.
       checkpoint_path: write an atomic checkpoint here every ``checkpoint_every`` chunks
-        and at the end.
+        and at the end; an existing file is an error unless ``resume``.
       resume: continue from ``checkpoint_path`` if it exists (the result is identical to an
         uninterrupted run).
       shard: spread the work over all local devices: None (one device), ``"runs"`` (whole
@@ -78,6 +78,7 @@ def optimize(strategy, fitness_fn: Callable[[Array], Array], key, *, num_evaluat
     Raises:
       TypeError, ValueError: bad configuration, or a ``fitness_fn`` whose output has the
         wrong shape or dtype (checked with ``jax.eval_shape`` before anything runs).
+      FileExistsError: ``checkpoint_path`` exists and ``resume`` is False.
       jpgpe.CheckpointError: ``resume`` from a corrupt checkpoint or one of another run
         (its fingerprint covers the strategy, sizes, hyperparameters, sign and key).
 
@@ -100,8 +101,13 @@ def optimize(strategy, fitness_fn: Callable[[Array], Array], key, *, num_evaluat
     num_log_points = validation.positive_int("num_log_points", num_log_points)
     checkpoint_every = validation.positive_int("checkpoint_every", checkpoint_every)
     unroll = validation.positive_int("unroll", unroll)
+    if not isinstance(maximize, (bool, np.bool_)):
+        raise TypeError(f"maximize must be True or False, got {maximize!r}")
     if resume and checkpoint_path is None:
         raise ValueError("resume=True needs a checkpoint_path")
+    if checkpoint_path is not None and not resume and os.path.exists(checkpoint_path):
+        raise FileExistsError(f"checkpoint_path {checkpoint_path!r} exists: pass resume=True "
+                              "to continue that run, or remove it or give another path")
     layouts.check_layout(shard, strategy, num_runs, len(jax.local_devices()))
     if warm_start is not None:
         warm.check(warm_start, strategy, num_runs, maximize)

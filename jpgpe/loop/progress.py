@@ -12,15 +12,18 @@ class Progress:
 
     ``evaluations[i]`` is the count after chunk ``i`` (counting a warm start's earlier
     ones); ``first`` the count before the first chunk this call runs (a resume or a warm
-    start starts there, and the bar says so).
+    start starts there, and the bar says so). Until the first segment is back the bar says
+    "compiling…"; its clock then starts again from that segment's count, so that the rate,
+    the elapsed time and the ETA leave compilation out.
     """
 
     def __init__(self, name: str, evaluations: np.ndarray, first: int, sign: float,
                  enabled: bool, resumed_from: str | None = None):
         self.evaluations, self.sign, self.last = evaluations, sign, first
-        self.enabled = enabled
+        self.enabled, self.compiling = enabled, True
         self.bar = tqdm(total=int(evaluations[-1]), initial=first, unit="eval",
-                        disable=not enabled, desc=name, leave=False)
+                        disable=not enabled, desc=name, leave=False,
+                        postfix="compiling…" if enabled else None)
         if resumed_from is not None and enabled:
             self.bar.write(f"{name}: resumed at {first} evaluations per run from "
                            f"{resumed_from}", file=sys.stderr)
@@ -29,11 +32,16 @@ class Progress:
         """Chunks up to ``stop`` are done; ``best_rewards`` the runs' best rewards."""
         if not self.enabled:
             return
-        now = int(self.evaluations[stop - 1])
-        self.bar.update(now - self.last)
+        now, first = int(self.evaluations[stop - 1]), self.compiling
+        if first:  # the first segment's time is mostly compilation: not a rate
+            self.compiling = False
+            self.bar.reset()  # the clock and the rate estimate start now
+            self.bar.initial = self.bar.n = self.bar.last_print_n = now
+        else:
+            self.bar.update(now - self.last)
         self.last = now
         self.bar.set_postfix(best=f"{self.sign * np.max(np.asarray(best_rewards)):.6g}",
-                             refresh=False)
+                             refresh=first)
 
     def close(self) -> None:
         self.bar.close()

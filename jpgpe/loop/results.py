@@ -87,6 +87,21 @@ def shift_centers(curves: Curves, start, before, end_value, last) -> Curves:
     return curves._replace(center_reward=center)
 
 
+def _warn_nonfinite(best_reward: np.ndarray, num_nonfinite: np.ndarray) -> None:
+    """A RuntimeWarning for runs with no finite value, else for runs with some non-finite."""
+    never = ~np.isfinite(best_reward)
+    some = np.asarray(num_nonfinite) > 0
+    if never.any():
+        warnings.warn(f"{int(never.sum())} of {never.size} runs saw no finite fitness value "
+                      "(their best_reward is -inf/inf and best_params NaN): check fitness_fn",
+                      RuntimeWarning, stacklevel=4)
+    elif some.any():
+        warnings.warn(f"{int(some.sum())} of {some.size} runs got non-finite fitness values "
+                      f"({int(np.sum(num_nonfinite))} in all, each told to the strategy as its "
+                      "update's worst finite reward): see result.num_nonfinite",
+                      RuntimeWarning, stacklevel=4)
+
+
 def make_result(carry, curves: Curves, evaluations: np.ndarray, sign: float, strategy,
                 hyperparams, center_params) -> OptimizeResult:
     """The :class:`OptimizeResult` of the final carry and the logged curves (rewards turned
@@ -95,11 +110,7 @@ def make_result(carry, curves: Curves, evaluations: np.ndarray, sign: float, str
                            carry.key, center_params))  # one transfer
     curves, best_reward, best_params, num_nonfinite, key, center_params = host
     logs = {name: sign * np.asarray(c, dtype=np.float64) for name, c in zip(CURVES, curves)}
-    never = ~np.isfinite(best_reward)
-    if never.any():
-        warnings.warn(f"{int(never.sum())} of {never.size} runs saw no finite fitness value "
-                      "(their best_reward is -inf/inf and best_params NaN): check fitness_fn",
-                      RuntimeWarning, stacklevel=3)
+    _warn_nonfinite(best_reward, num_nonfinite)
     return OptimizeResult(
         best_reward=sign * np.asarray(best_reward),
         best_params=np.asarray(best_params),
