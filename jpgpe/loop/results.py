@@ -25,7 +25,8 @@ class OptimizeResult(NamedTuple):
       mean_reward: ``(R, L)`` mean (finite) sample value over the updates since the last point.
       best_so_far: ``(R, L)`` best sample value so far.
       center_reward: ``(R, L)`` value of ``strategy.center(state)`` at each point (these
-        extra evaluations are not counted in the budget).
+        extra evaluations are not counted in the budget; with a stateful fitness each is
+        the last row of the next update's batch, and the last point's its own call).
       num_nonfinite: ``(R,)`` NaN/inf values returned by the fitness function.
       final_state: the strategy states, batched over runs (leading axis R).
       final_key: ``(R, 2)`` the runs' PRNG keys after the last update.
