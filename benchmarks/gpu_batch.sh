@@ -60,11 +60,11 @@ evidence() {  # kernels, the user loop, policy search and the reproduction: 6 fi
   local json="$out/json" base sizes evals kev pairs
   mkdir -p "$json"
   base=$(ls .gpu/jpgpe-*.tar 2>/dev/null | head -n 1)
-  if [ -n "${QUICK:-}" ]; then sizes="--runs 4 --dim 20"; evals=400,4000; kev=400; pairs=4,16
-  else sizes=""; evals=2000,20000,200000; kev=2000; pairs=512,4096; fi
+  if [ -n "${QUICK:-}" ]; then sizes="--runs 4 --dim 20"; evals=400; kev=400; pairs=4,16; reps=1
+  else sizes=""; evals=2000,20000,200000; kev=2000; pairs=512,4096; reps=3; fi
   T=${T_KERNELS:-60} bench kernels kernels_per_update --evals $kev $sizes --trace \
     --dump "$out/hlo" --out "$json/kernels_per_update.json"
-  T=${T_LOOP:-150} bench user_loop bench_user_loop --evals $evals --repeats 3 $sizes \
+  T=${T_LOOP:-150} bench user_loop bench_user_loop --evals $evals --repeats $reps $sizes \
     ${base:+--base "$base"} --out "$json/user_loop.json"
   install_rl_wheels
   T=${T_RL:-150} bench rl bench_rl --pairs $pairs ${QUICK:+--quick --envs pendulum-analytic} \
