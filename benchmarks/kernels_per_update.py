@@ -133,7 +133,7 @@ def programs_of(name: str, evals: int, runs: int, dim: int, key) -> dict:
     lengths = checks.schedule(updates, 200)
     size = driver.segment_size(len(lengths))
     carry, curves = first_carry(progs, s, key, runs, hp, len(lengths), None, 1.0)
-    args = (int(lengths.min()), bool(lengths.max() > lengths.min()), size)
+    args = (*checks.chunk_shape(lengths), size)
     seg = progs.segment.lower(*args, carry, curves, np.int32(0),
                               np.asarray(lengths[:size], np.int32), np.bool_(False)).compile()
 
@@ -146,7 +146,7 @@ def programs_of(name: str, evals: int, runs: int, dim: int, key) -> dict:
 
 
 # -- the profiler trace ---------------------------------------------------------------------
-def device_kernels(trace_dir: str) -> collections.Counter | None:
+def device_kernels(trace_dir: str) -> dict | None:
     """``{kernel name: [count, total µs]}`` of the device events in a perfetto trace, or
     None if the trace has no device (GPU) process."""
     files = glob.glob(os.path.join(trace_dir, "**", "*.trace.json.gz"), recursive=True)
@@ -216,10 +216,11 @@ def main(argv=None):
                     row.update(trace_per_update=tr["kernels_per_update"],
                                busy_us_per_update=tr["busy_us_per_update"], trace=tr["kernels"])
             rows.append(row)
+            traced_text = (f", {row['trace_per_update']:.2f} traced, "
+                           f"{row['busy_us_per_update']:.2f} µs busy"
+                           if "trace_per_update" in row else "")
             print(f"== {label}: {row['static_per_update']:.2f} kernels per update (static)"
-                  + (f", {row['trace_per_update']:.2f} traced, "
-                     f"{row['busy_us_per_update']:.2f} µs busy" if "trace_per_update" in row else ""),
-                  flush=True)
+                  + traced_text, flush=True)
             for k, (n, us) in list(row.get("trace", {}).items())[:30]:
                 print(f"   {n:6.2f}/update {us:7.2f} us  {k}")
     path = common.write_json("kernels_per_update", {

@@ -238,5 +238,4 @@ def test_the_gpu_evidence_command_runs_on_the_cpu(tmp_path):
     for part in ("kernels_per_update", "user_loop", "rl", "reproduce"):
         assert f"json/{part}.json" in names, names
     assert any(n.startswith("hlo/") for n in names)
-    assert "exit 0" in (out / "user_loop.log").read_text() or "wrote" in (
-        out / "user_loop.log").read_text()
+    assert "wrote" in (out / "user_loop.log").read_text()  # the benchmark ran to its end

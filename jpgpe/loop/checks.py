@@ -58,6 +58,12 @@ def schedule(num_updates: int, num_log_points: int) -> np.ndarray:
     return np.diff(edges)
 
 
+def chunk_shape(lengths: np.ndarray) -> tuple[int, bool]:
+    """``(base, longer)`` of a :func:`schedule`: the shorter chunk length and whether some
+    chunks have one update more (the static arguments of the segment program)."""
+    return int(lengths.min()), bool(lengths.max() > lengths.min())
+
+
 def with_known_optimum(strategy: Strategy, hyperparams, known_optimum, sign: float):
     """``hyperparams`` with ``max_reward = sign * known_optimum`` (per run).
 

@@ -4,9 +4,9 @@ Updates run in chunks, one per log point: a chunk is a ``lax.scan`` over updates
 runs at once (``vmap``, :mod:`jpgpe.loop.steps`) whose point of the curves is written on
 the device. Chunks run in equal compiled segments dispatched ahead of the device
 (:mod:`jpgpe.loop.driver`), one program per call; after each segment the host advances
-the progress bar and, when asked, writes a checkpoint. The compiled programs are reused by later calls with the
-same configuration (:mod:`jpgpe.loop.programs`). Memory does not grow with the number of
-updates: only the logged points are kept.
+the progress bar and, when asked, writes a checkpoint. The compiled programs are reused by
+later calls with the same configuration (:mod:`jpgpe.loop.programs`). Memory does not grow
+with the number of updates: only the logged points are kept.
 """
 from __future__ import annotations
 
@@ -142,8 +142,7 @@ def optimize(strategy, fitness_fn: Callable[[Array], Array], key, *, num_evaluat
         saver.after_segment(seg.stop, seg.carry, seg.curves)
 
     size = saver.segment_size(done)
-    segment = functools.partial(progs.segment, int(schedule.min()),
-                                bool(schedule.max() > schedule.min()), size)
+    segment = functools.partial(progs.segment, *checks.chunk_shape(schedule), size)
     carry, curves = driver.run_segments(segment, carry, curves, schedule, size, done, on_done)
     bar.close()
     return results.make_result(carry, curves, evaluations, sign, strategy, hp,

@@ -30,7 +30,8 @@ class Programs(NamedTuple):
     * ``segment(base, longer, size, carry, curves, start, lengths, last) -> (carry,
       curves)``: ``size`` chunks from ``start`` of ``lengths`` updates each, ``base`` or (if
       ``longer``) ``base + 1`` (the first three static, one compilation per schedule);
-      ``last``: whether it is the call's last segment; vmapped over runs (:func:`jpgpe.loop.steps.make_chunk`, :func:`~jpgpe.loop.steps.make_segment`).
+      ``last``: whether it is the call's last segment; vmapped over runs
+      (:func:`jpgpe.loop.steps.make_chunk`, :func:`~jpgpe.loop.steps.make_segment`).
     * ``center(states) -> (R, n)``: every run's search center.
     * ``checked``: a list that holds ``True`` once the fitness passed
       :func:`jpgpe.loop.fitness.check` (a cached configuration is checked once).
@@ -62,8 +63,9 @@ def build(strategy, fitness_fn: Callable, sign: float, shard, num_runs: int,
 
     def segment(base, longer, size, carry, curves, start, lengths, last):
         chunk = steps.make_chunk(strategy, fit, sign, layout, unroll, base, longer)
-        end = steps.center_value(strategy, fit, sign) if steps.center_in_batch(fit, layout) else None
-        run = steps.make_segment(chunk, size, end)
+        in_batch = steps.center_in_batch(fit, layout)
+        run = steps.make_segment(chunk, size,
+                                 steps.center_value(strategy, fit, sign) if in_batch else None)
         return jax.vmap(run, in_axes=(0, 0, None, None, None))(carry, curves, start, lengths,
                                                                last)
 

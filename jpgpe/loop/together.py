@@ -182,8 +182,7 @@ def optimize_together(strategies: Sequence, fitness_fn: Callable, keys, *,
 
     size = driver.segment_size(len(schedule))
     segment = functools.partial(_segment_program(strategies, fitness_fn, sign, tuple(runs),
-                                                 unroll), int(schedule.min()),
-                                bool(schedule.max() > schedule.min()), size)
+                                                 unroll), *checks.chunk_shape(schedule), size)
     curves = tuple(results.empty_curves(r, len(schedule), dtype) for r in runs)
     evaluations = np.cumsum(np.asarray(schedule) * strategies[0].population_size)
     bar = progress_bar.Progress("+".join(type(s).__name__ for s in strategies), evaluations,
