@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import tempfile
 import zipfile
 
@@ -78,13 +79,9 @@ def load(path: str, like, fingerprint: dict):
     saved = header["fingerprint"]
     _check_format(path, saved, fingerprint)
     if saved != fingerprint:
-        diffs = [
-            f"{k}: checkpoint has {saved.get(k)!r}, this run has {fingerprint.get(k)!r}"
-            for k in sorted(set(saved) | set(fingerprint), key=lambda k: (k != "strategy", k))
-            if saved.get(k) != fingerprint.get(k)
-        ]
         raise CheckpointError(
-            f"checkpoint {path!r} belongs to a different run ({'; '.join(diffs)}); "
+            f"checkpoint {path!r} belongs to a different run "
+            f"({_differences(saved, fingerprint)}); "
             "delete it or choose another checkpoint path to start afresh (to run a finished "
             "run further, pass its result as optimize(..., warm_start=result))"
         )
@@ -107,3 +104,66 @@ def _check_format(path: str, saved: dict, fingerprint: dict) -> None:
         f"{fingerprint['format']} and cannot resume it (1.0 changed the strategies' state: "
         "fewer hyperparameters, no sampling or normalisation switches). Finish that run with "
         "the jpgpe version that wrote it, or delete the file to start afresh")
+
+
+#: what ``float.hex`` writes (fingerprints store hyperparameters so, to compare exactly)
+_HEX_FLOAT = re.compile(r"-?0x[0-9a-f]+(\.[0-9a-f]*)?p[+-]\d+|-?inf|nan")
+
+
+def _differences(saved: dict, wanted: dict) -> str:
+    """The entries in which two fingerprints differ, the strategy first; in a dict entry
+    only its differing fields; numbers in decimal."""
+    keys = sorted(set(saved) | set(wanted), key=lambda k: (k != "strategy", k))
+    return "; ".join(_entry(k, saved.get(k), wanted.get(k)) for k in keys
+                     if saved.get(k) != wanted.get(k))
+
+
+def _entry(key: str, old, new) -> str:
+    if not (isinstance(old, dict) and isinstance(new, dict)):
+        return f"{key}: checkpoint has {_readable(old)!r}, this run has {_readable(new)!r}"
+    head = key
+    if key == "strategy" and _is_strategy(old) and _is_strategy(new):
+        head = f"strategy {_class_name(old)} vs {_class_name(new)}"
+        old, new = _strategy_fields(old), _strategy_fields(new)
+        if old == new:
+            return head
+    old, new = _only_differing(old, new), _only_differing(new, old)
+    return f"{head}: checkpoint has {_readable(old)!r}, this run has {_readable(new)!r}"
+
+
+def _is_strategy(value) -> bool:
+    """Whether ``value`` is a ``Strategy.fingerprint()``: a dict naming its class."""
+    return isinstance(value, dict) and isinstance(value.get("strategy"), str)
+
+
+def _class_name(fp: dict) -> str:
+    """The strategy's class, with the strategies it wraps: ``Transformed(SysMPGPE)``."""
+    inner = [_class_name(v) for v in fp.values() if _is_strategy(v)]
+    return fp["strategy"] + (f"({', '.join(inner)})" if inner else "")
+
+
+def _strategy_fields(fp: dict) -> dict:
+    """The strategy's fields, those of the strategies it wraps in their place."""
+    fields = {}
+    for k, v in fp.items():
+        if _is_strategy(v):
+            fields.update(_strategy_fields(v))
+        elif k != "strategy":
+            fields[k] = v
+    return fields
+
+
+def _only_differing(mine: dict, theirs: dict) -> dict:
+    missing = object()
+    return {k: v for k, v in mine.items() if theirs.get(k, missing) != v}
+
+
+def _readable(value):
+    """``value`` with every ``float.hex`` string as the float it stands for (display only)."""
+    if isinstance(value, dict):
+        return {k: _readable(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_readable(v) for v in value]
+    if isinstance(value, str) and _HEX_FLOAT.fullmatch(value):
+        return float.fromhex(value)
+    return value

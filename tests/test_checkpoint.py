@@ -132,7 +132,7 @@ def test_the_strategy_is_named_first_when_it_differs(tmp_path):
     with pytest.raises(ckpt.CheckpointError) as err:
         ckpt.load(path, TREE, {"a_first": 2, "strategy": {"strategy": "SysMPGPE"}})
     msg = str(err.value)
-    assert msg.index("strategy: checkpoint has") < msg.index("a_first:")
+    assert msg.index("strategy PGPE vs SysMPGPE") < msg.index("a_first:")
 
 
 def test_a_checkpoint_of_jpgpe_0_2_is_refused_with_the_reason(tmp_path):
@@ -158,3 +158,33 @@ def test_a_format_1_run_checkpoint_resumes_and_names_its_strategy_by_fields(tmp_
     again = jpgpe.optimize(jpgpe.SysMPGPE(4, (-5.12, 5.12), num_components=3), rastrigin,
                            jax.random.key(0), resume=True, **kw)
     np.testing.assert_array_equal(first.best_reward, again.best_reward)
+
+
+def test_a_mismatch_names_the_strategies_then_the_fields_that_differ_in_decimal(tmp_path):
+    """The fingerprint's hex floats (an exact comparison) are shown as decimals, and of a
+    strategy or the hyperparameters only the fields that differ."""
+    path = str(tmp_path / "c.npz")
+    saved = {"strategy": jpgpe.PGPE(3, (-3.0, 3.0)).fingerprint(), "num_runs": 1,
+             "hyperparams": {"lr_mu": [0.2.hex()], "lr_sigma": [0.2.hex()]}}
+    ckpt.save(path, TREE, saved)
+    other = jpgpe.transforms.chain(jpgpe.SysMPGPE(3, (-3.0, 3.0), num_components=3, lr_mu=0.1),
+                                   jpgpe.transforms.prune(0.1))
+    wanted = {**saved, "strategy": other.fingerprint(),
+              "hyperparams": {"lr_mu": [0.1.hex()], "lr_sigma": [0.2.hex()]}}
+    with pytest.raises(ckpt.CheckpointError) as err:
+        ckpt.load(path, TREE, wanted)
+    msg = str(err.value)
+    assert msg.startswith(f"checkpoint {path!r} belongs to a different run (strategy PGPE vs "
+                          "Transformed(SysMPGPE): checkpoint has {'num_components': 1, "
+                          "'lr_mu': 0.2, 'lr_pi': 1.0}, this run has {'num_components': 3, "
+                          "'lr_mu': 0.1, 'lr_pi': 0.1, 'transforms': [{'type': 'Prune', "
+                          "'threshold': 0.1}]}; hyperparams: checkpoint has {'lr_mu': [0.2]}, "
+                          "this run has {'lr_mu': [0.1]}); delete it")
+    assert "0x" not in msg and "num_params" not in msg and "lr_sigma" not in msg
+    # the comparison stays exact: floats equal in decimal to 17 digits but not in bits differ
+    close = {**saved, "hyperparams": {"lr_mu": [(0.2 + 2 ** -55).hex()],
+                                      "lr_sigma": [0.2.hex()]}}
+    with pytest.raises(ckpt.CheckpointError, match=r"checkpoint has \{'lr_mu': \[0\.2\]\}, "
+                                                   r"this run has \{'lr_mu': \[0\.2000"):
+        ckpt.load(path, TREE, close)
+

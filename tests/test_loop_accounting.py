@@ -270,8 +270,8 @@ def test_a_checkpoint_is_resumed_only_by_the_same_run(tmp_path):
     jpgpe.optimize(s, sphere, jax.random.key(5), **kw)
     cases = [  # (strategy, fitness, key, the fingerprint entry named)
         (jpgpe.SysMPGPE(3, (-2.0, 2.0), num_components=2), sphere, 5,
-         "strategy: checkpoint has {'strategy': 'SysMPGPE', 'num_params': 3, "
-         "'init_interval': [-3.0, 3.0]"),
+         "strategy SysMPGPE vs SysMPGPE: checkpoint has {'init_interval': [-3.0, 3.0]}, "
+         "this run has {'init_interval': [-2.0, 2.0]}"),
         (s, lambda x, key: sphere(x), 5, "fitness: checkpoint has 'plain', this run has 'keyed'"),
         (s, sphere, 6, "key: checkpoint has [0, 5], this run has [0, 6]"),
     ]
