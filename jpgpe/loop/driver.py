@@ -43,8 +43,9 @@ def run_segments(segment: Callable, carry, curves, lengths: np.ndarray, size: in
     ``on_done(segment)`` for each finished one. ``done`` is a multiple of ``size``.
 
     ``segment(carry, curves, start, lengths, last)`` is the compiled segment of chunks
-    ``start .. start + size - 1`` (``last``: it ends the call). Returns the final
-    ``(carry, curves)``.
+    ``start .. start + size - 1`` (``last``: it ends the call). Where ``on_done`` returns
+    True the call ends after that segment (the one dispatched ahead of it is dropped).
+    Returns the final ``(carry, curves, chunks done)``.
     """
     if done % size:
         raise ValueError(f"segments of {size} chunks cannot start at chunk {done}")
@@ -55,14 +56,15 @@ def run_segments(segment: Callable, carry, curves, lengths: np.ndarray, size: in
                                               np.asarray(lengths[start:stop], np.int32),
                                               np.bool_(stop == len(lengths))))
         carry, curves = ahead.carry, ahead.curves
-        if pending is not None:
-            _finish(pending, on_done)
+        if pending is not None and _finish(pending, on_done):
+            return pending.carry, pending.curves, pending.stop
         pending = ahead
-    if pending is not None:
-        _finish(pending, on_done)
-    return carry, curves
+    if pending is None:
+        return carry, curves, done
+    _finish(pending, on_done)
+    return carry, curves, pending.stop
 
 
-def _finish(seg: Segment, on_done: Callable) -> None:
+def _finish(seg: Segment, on_done: Callable) -> bool:
     jax.block_until_ready(seg.carry.best_reward)
-    on_done(seg)
+    return bool(on_done(seg))

@@ -20,7 +20,7 @@ import numpy as np
 
 from .. import checkpoint as ckpt
 from .. import validation
-from . import checks, driver, fitness, keys, layouts, programs, results, steps, warm
+from . import checks, driver, fitness, keys, layouts, programs, results, steps, stopping, warm
 from . import progress as progress_bar
 
 Array = jax.Array
@@ -31,7 +31,8 @@ def optimize(strategy, fitness_fn: Callable[[Array], Array], key, *, num_evaluat
              num_log_points: int = 200, progress: bool = True,
              checkpoint_path: str | None = None, checkpoint_every: int = 10,
              resume: bool = False, shard: str | None = None, unroll: int = 1,
-             known_optimum=None, warm_start=None) -> results.OptimizeResult:
+             known_optimum=None, warm_start=None, callback: Callable | None = None,
+             stop_when=None) -> results.OptimizeResult:
     """Run ``num_runs`` independent optimisations of ``fitness_fn`` with ``strategy``.
 
     Args:
@@ -70,9 +71,18 @@ def optimize(strategy, fitness_fn: Callable[[Array], Array], key, *, num_evaluat
         fitness state, with its hyperparameters unless ``hyperparams`` is given, for
         ``num_evaluations`` more evaluations (``evaluations`` counts on from its last;
         extending a finished run gives the states one longer call would have).
+      callback: called on the host after every segment of chunks (about
+        ``driver.SEGMENTS`` per call, and at every checkpoint) with a
+        :class:`jpgpe.loop.stopping.LogPoints` of every point logged so far; returning
+        True ends the call there. The compiled loop is the same with or without it.
+      stop_when: a target value in fitness units (a number, or one per run): the call ends
+        after the first segment in which every run's best value has reached it (at least
+        it when maximising, at most when minimising); ``result.evaluations_to(target)``
+        tells each run's evaluations at its first point there.
 
     Returns:
-      An :class:`OptimizeResult`. ``L = min(num_log_points, updates)`` points are logged;
+      An :class:`OptimizeResult`. ``L = min(num_log_points, updates)`` points are logged
+      (fewer where ``callback`` or ``stop_when`` ended the call early: the points done);
       evaluations that do not fill a whole update are not spent.
 
     Raises:
@@ -112,6 +122,7 @@ def optimize(strategy, fitness_fn: Callable[[Array], Array], key, *, num_evaluat
     if warm_start is not None:
         warm.check(warm_start, strategy, num_runs, maximize)
         hyperparams = warm_start.hyperparams if hyperparams is None else hyperparams
+    target = stopping.check_target(stop_when, num_runs)
     sign = 1.0 if maximize else -1.0
     hp = checks.with_known_optimum(strategy, checks.per_run_hyperparams(
         strategy, hyperparams, num_runs), known_optimum, sign)
@@ -137,16 +148,31 @@ def optimize(strategy, fitness_fn: Callable[[Array], Array], key, *, num_evaluat
                                 int(evaluations[done - 1]) if done else before, sign,
                                 progress, checkpoint_path if done else None)
 
-    def on_done(seg: driver.Segment) -> None:
+    stopper = stopping.Stopper(callback, target, sign, evaluations)
+
+    def on_done(seg: driver.Segment) -> bool:
         bar.advance(seg.stop, seg.carry.best_reward)
-        saver.after_segment(seg.stop, seg.carry, seg.curves)
+        stop = stopper(seg)
+        saver.after_segment(seg.stop, seg.carry, seg.curves, stop)
+        return stop
 
     size = saver.segment_size(done)
     segment = functools.partial(progs.segment, *checks.chunk_shape(schedule), size)
-    carry, curves = driver.run_segments(segment, carry, curves, schedule, size, done, on_done)
-    bar.close()
-    return results.make_result(carry, curves, evaluations, sign, strategy, hp,
-                               progs.center(carry.state))
+    if not (done and stopper.done(carry.best_reward)):  # a resumed run that had stopped
+        carry, curves, done = driver.run_segments(segment, carry, curves, schedule, size,
+                                                  done, on_done)
+    bar.close(int(evaluations[done - 1]) if done < len(schedule) else None)
+    return results.make_result(carry, curves, evaluations[:done], sign, strategy, hp,
+                               progs.center(carry.state), _last_center(progs, carry, done,
+                                                                       len(schedule)))
+
+
+def _last_center(progs, carry, done: int, num_chunks: int):
+    """The last point's centre values where a call that ended early left them to the
+    next update's batch (a stateful fitness), else None."""
+    if done == num_chunks or not steps.center_in_batch(progs.fitness, progs.layout):
+        return None
+    return progs.end_center(carry)
 
 
 def first_carry(progs, strategy, key, num_runs, hp, num_points, warm_start, sign):
@@ -189,6 +215,8 @@ class _Checkpointer:
         return driver.segment_size(self.num_chunks, None if self.path is None else self.every,
                                    done)
 
-    def after_segment(self, done: int, carry, curves) -> None:
-        if self.path is not None and (done % self.every == 0 or done == self.num_chunks):
+    def after_segment(self, done: int, carry, curves, final: bool = False) -> None:
+        """Write a checkpoint at every ``every`` chunks, at the end, and where ``final``."""
+        if self.path is not None and (final or done % self.every == 0
+                                      or done == self.num_chunks):
             ckpt.save(self.path, (carry, curves), self.fingerprint, {"chunks_done": done})

@@ -33,6 +33,9 @@ class Programs(NamedTuple):
       ``last``: whether it is the call's last segment; vmapped over runs
       (:func:`jpgpe.loop.steps.make_chunk`, :func:`~jpgpe.loop.steps.make_segment`).
     * ``center(states) -> (R, n)``: every run's search center.
+    * ``end_center(carry) -> (R,)``: the reward of every run's centre, evaluated apart
+      (:func:`jpgpe.loop.steps.center_value`), for a call that ends before its last
+      segment; compiled only where one does.
     * ``checked``: a list that holds ``True`` once the fitness passed
       :func:`jpgpe.loop.fitness.check` (a cached configuration is checked once).
     """
@@ -42,6 +45,7 @@ class Programs(NamedTuple):
     start: Callable
     segment: Callable
     center: Callable
+    end_center: Callable
     checked: list
 
 
@@ -71,7 +75,8 @@ def build(strategy, fitness_fn: Callable, sign: float, shard, num_runs: int,
 
     return Programs(layout, fit, jax.jit(start, static_argnums=2),
                     jax.jit(segment, static_argnums=(0, 1, 2)),
-                    jax.jit(jax.vmap(strategy.center)), [])
+                    jax.jit(jax.vmap(strategy.center)),
+                    jax.jit(jax.vmap(steps.center_value(strategy, fit, sign))), [])
 
 
 _cached = functools.lru_cache(maxsize=CACHE_SIZE)(build)

@@ -43,5 +43,10 @@ class Progress:
         self.bar.set_postfix(best=f"{self.sign * np.max(np.asarray(best_rewards)):.6g}",
                              refresh=first)
 
-    def close(self) -> None:
+    def close(self, stopped_at: int | None = None) -> None:
+        """Close the bar; ``stopped_at``: the evaluations per run where the call ended early
+        (said below the bar)."""
+        if stopped_at is not None and self.enabled:
+            self.bar.write(f"{self.bar.desc}: stopped early at {stopped_at} evaluations per "
+                           "run", file=sys.stderr)
         self.bar.close()

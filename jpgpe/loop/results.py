@@ -52,6 +52,16 @@ class OptimizeResult(NamedTuple):
     hyperparams: Any
     maximize: bool = True
 
+    def evaluations_to(self, target) -> np.ndarray:
+        """``(R,)`` evaluations per run at the first logged point whose ``best_so_far``
+        reached ``target`` (at least it when maximising, at most when minimising); inf
+        where no point did. Resolution: the logged points."""
+        sign = 1.0 if self.maximize else -1.0
+        hit = sign * self.best_so_far >= sign * np.asarray(target, np.float64)[..., None]
+        first = np.argmax(hit, axis=-1)
+        return np.where(hit.any(axis=-1), np.asarray(self.evaluations, np.float64)[first],
+                        np.inf)
+
 
 class Curves(NamedTuple):
     """The logged curves while ``optimize`` runs, on the device, in reward units: one
@@ -104,13 +114,18 @@ def _warn_nonfinite(best_reward: np.ndarray, num_nonfinite: np.ndarray) -> None:
 
 
 def make_result(carry, curves: Curves, evaluations: np.ndarray, sign: float, strategy,
-                hyperparams, center_params) -> OptimizeResult:
-    """The :class:`OptimizeResult` of the final carry and the logged curves (rewards turned
-    back into fitness units by ``sign``)."""
+                hyperparams, center_params, last_center=None) -> OptimizeResult:
+    """The :class:`OptimizeResult` of the final carry and the first ``len(evaluations)``
+    logged points (rewards turned back into fitness units by ``sign``); ``last_center``:
+    ``(R,)`` rewards for the last point's centre where the curves lack them."""
     host = jax.device_get((curves, carry.best_reward, carry.best_params, carry.num_nonfinite,
-                           carry.key, center_params))  # one transfer
-    curves, best_reward, best_params, num_nonfinite, key, center_params = host
-    logs = {name: sign * np.asarray(c, dtype=np.float64) for name, c in zip(CURVES, curves)}
+                           carry.key, center_params, last_center))  # one transfer
+    curves, best_reward, best_params, num_nonfinite, key, center_params, last_center = host
+    num_points = len(evaluations)
+    logs = {name: sign * np.array(c[:, :num_points], dtype=np.float64)
+            for name, c in zip(CURVES, curves)}
+    if last_center is not None:
+        logs["center_reward"][:, -1] = sign * np.asarray(last_center, np.float64)
     _warn_nonfinite(best_reward, num_nonfinite)
     return OptimizeResult(
         best_reward=sign * np.asarray(best_reward),
