@@ -299,3 +299,39 @@ def test_a_result_is_scored_run_by_run_with_its_own_statistics():
         task.evaluate_policy(res.center_params[0], KEY)
     plain = rl.EnvTask(env, POLICY, episode_length=20)
     assert np.asarray(plain.evaluate_result(res, KEY)).shape == (3,)
+
+
+def test_the_episode_length_defaults_to_the_envs_own():
+    """``env.episode_length`` or a Playground config's ``episode_length``; one given wins;
+    an env without one (the project's pendulum, a bare env) says to pass it."""
+    from types import SimpleNamespace
+
+    from jpgpe.tasks.pendulum import PendulumEnv
+
+    class Own(PointMass):
+        episode_length = 12
+
+    class Configured(PointMass):
+        _config = SimpleNamespace(episode_length=30)  # as MjxEnv._config, a ConfigDict
+
+    assert rl.EnvTask(Own(), POLICY).episode_length == 12
+    assert rl.EnvTask(Configured(), POLICY).episode_length == 30
+    assert rl.EnvTask(Configured(), POLICY, episode_length=5).episode_length == 5
+    returns = rl.EnvTask(Own(), POLICY)(population(POLICY, 3), KEY)
+    np.testing.assert_allclose(returns, rl.EnvTask(PointMass(), POLICY, episode_length=12)(
+        population(POLICY, 3), KEY))
+    for env in (PointMass(), PendulumEnv(simulator="analytic")):
+        with pytest.raises(ValueError, match=f"{type(env).__name__} has no episode length of "
+                                             "its own .*: pass episode_length=<time steps"):
+            rl.EnvTask(env, POLICY)
+    Own.episode_length = 0
+    with pytest.raises(ValueError, match="env.episode_length must be an integer >= 1, got 0"):
+        rl.EnvTask(Own(), POLICY)
+
+
+def test_a_playground_envs_episode_length_is_its_configs():
+    pytest.importorskip("mujoco_playground")
+    for given, want in (({}, 1000), ({"episode_length": 7}, 7)):
+        env = rl.from_playground("CartpoleBalance", **given)
+        policy = rl.LinearPolicy(env.observation_size, env.action_size)
+        assert rl.EnvTask(env, policy).episode_length == want

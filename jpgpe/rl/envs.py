@@ -23,6 +23,8 @@ from typing import Any, NamedTuple
 import jax
 import jax.numpy as jnp
 
+from ..validation import positive_int
+
 PROTOCOL_FIELDS = ("obs", "reward", "done")
 _LOG = logging.getLogger("jpgpe.rl")
 INSTALL_HINT = 'pip install "jpgpe[rl]" (MuJoCo Playground, package playground, Python >= 3.11)'
@@ -109,6 +111,21 @@ def env_action_size(env, fallback: int | None = None) -> int:
     if isinstance(size, bool) or not isinstance(size, numbers.Integral) or size < 1:
         raise TypeError(f"the env's action_size must be an integer >= 1, got {size!r}")
     return int(size)
+
+
+def env_episode_length(env, given: int | None = None) -> int:
+    """``given``, else the env's own episode length: ``env.episode_length`` (Brax's
+    ``EpisodeWrapper``) or ``env._config.episode_length`` (a MuJoCo Playground env)."""
+    if given is not None:
+        return positive_int("episode_length", given)
+    for where, owner in (("env.episode_length", env),
+                         ("env._config.episode_length", getattr(env, "_config", None))):
+        length = getattr(owner, "episode_length", None)
+        if length is not None:
+            return positive_int(where, length)
+    raise ValueError(f"{type(env).__name__} has no episode length of its own (no "
+                     "env.episode_length, no Playground config's episode_length): pass "
+                     "episode_length=<time steps per episode>")
 
 
 def check_env(env, *, obs_key: str | None = None, action_size: int | None = None) -> EnvSpec:

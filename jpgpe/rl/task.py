@@ -23,7 +23,7 @@ import jax.numpy as jnp
 
 from ..validation import positive, positive_int
 from . import running_stats
-from .envs import EnvSpec, check_env
+from .envs import EnvSpec, check_env, env_episode_length
 from .rollout import episode
 
 POLICY_METHODS = ("apply", "unflatten", "flatten", "init")
@@ -60,7 +60,9 @@ class EnvTask:
         ``jax.eval_shape``).
       policy: a :mod:`.policies` policy; its sizes must match the env's.
       episode_length: time steps per episode (an int >= 1); episodes that end earlier
-        (``done``) count no reward after their end.
+        (``done``) count no reward after their end. Default: the env's own
+        (``env.episode_length``, or a MuJoCo Playground env's config ``episode_length``);
+        ``ValueError`` where it has none.
       num_episodes: episodes per evaluation, averaged (an int >= 1).
       normalize_obs: policies see observations normalised by the running statistics
         carried in the evaluation state, clipped to ``[-obs_clip, obs_clip]``.
@@ -74,9 +76,9 @@ class EnvTask:
     observations are left out of the statistics.
     """
 
-    def __init__(self, env, policy, *, episode_length, num_episodes=1, normalize_obs=False,
-                 obs_key=None, obs_clip=10.0, unroll=1):
-        self.episode_length = positive_int("episode_length", episode_length)
+    def __init__(self, env, policy, *, episode_length=None, num_episodes=1,
+                 normalize_obs=False, obs_key=None, obs_clip=10.0, unroll=1):
+        self.episode_length = env_episode_length(env, episode_length)
         self.num_episodes = positive_int("num_episodes", num_episodes)
         self.unroll = positive_int("unroll", unroll)
         if not isinstance(normalize_obs, bool):
