@@ -12,13 +12,15 @@ Strategies (each ``init / ask / tell / center``, jit- and vmap-able; :mod:`jpgpe
 
 Every strategy is registered (:func:`register`, :func:`registered`); post-step transforms
 of the mixture: :mod:`jpgpe.transforms`. The loop: :func:`optimize` (``lax.scan`` over
-updates, ``vmap`` over runs), in :mod:`jpgpe.loop`.
+updates, ``vmap`` over runs), in :mod:`jpgpe.loop`. Pytree parameters (a flax or equinox
+params dict): :func:`pytree` (:mod:`jpgpe.pytrees`).
 """
 from . import distributions, normalization, platforms, strategies, transforms, updates
-from . import loop, presets, rl, tasks
+from . import loop, presets, pytrees, rl, tasks
 from .checkpoint import CheckpointError
 from .distributions import Mixture
 from .loop import OptimizeResult, optimize, optimize_together
+from .pytrees import PytreeStrategy, pytree
 from .strategies import (ES, MPGPE, PGPE, ESHyperparams, ESState, MixtureHyperparams,
                          MixturePGPE, MixtureState, SysMPGPE)
 from .strategy import Strategy, register, registered
@@ -32,8 +34,8 @@ globals().update(STRATEGIES)  # a strategy module added to jpgpe/strategies/ is 
 __all__ = [
     "PGPE", "MPGPE", "SysMPGPE", "ES", "MixturePGPE", "Mixture", "MixtureHyperparams",
     "MixtureState", "ESHyperparams", "ESState", "OptimizeResult", "optimize",
-    "optimize_together", "Strategy", "register", "registered",
+    "optimize_together", "Strategy", "register", "registered", "pytree", "PytreeStrategy",
     "CheckpointError", "distributions", "updates", "loop", "normalization",
-    "presets", "rl", "strategies", "tasks", "transforms", "platforms", "STRATEGIES",
+    "presets", "pytrees", "rl", "strategies", "tasks", "transforms", "platforms", "STRATEGIES",
 ]
 __all__ += [name for name in STRATEGIES if name not in __all__]
