@@ -163,3 +163,47 @@ def test_from_playground_on_a_gpu_without_warp_says_what_to_do(monkeypatch):
     with pytest.raises(ValueError, match="unknown Playground environment 'Nope'; allowed:.*"
                                          "PendulumSwingup"):
         rl.from_playground("Nope")
+
+
+def test_a_misspelt_playground_name_gets_the_closest_names_first(monkeypatch):
+    registry = pytest.importorskip("mujoco_playground").registry
+    monkeypatch.setattr(registry, "load", lambda *a, **k: pytest.fail("loaded"))
+    for wrong, meant in (("CartpoleSwingUp", "'CartpoleSwingup'"),
+                         ("pendulumswingup", "'PendulumSwingup'"),
+                         ("Cartpol", "'CartpoleSwingup' or 'CartpoleBalance'")):
+        with pytest.raises(ValueError, match=rf"^unknown Playground environment '{wrong}'; "
+                                             rf"did you mean {meant}\? allowed: \['Acrobot"):
+            rl.from_playground(wrong)
+
+
+def _run_quietly(code: str) -> str:
+    """stdout and stderr of ``code`` in a fresh Python where NVIDIA Warp cannot be imported
+    (as on a machine without warp-lang: MJX then prints that it failed to import)."""
+    import subprocess
+
+    out = subprocess.run([sys.executable, "-c", "import sys; sys.modules['warp'] = None; "
+                          + code], capture_output=True, text=True)
+    assert out.returncode == 0, out.stdout + out.stderr
+    return out.stdout + out.stderr
+
+
+def test_importing_jpgpe_prints_nothing():
+    assert _run_quietly("import jpgpe, jpgpe.rl") == ""
+
+
+def test_from_playground_drops_mjx_notice_that_warp_failed_to_import():
+    pytest.importorskip("mujoco_playground")
+    printed = _run_quietly("import jpgpe.rl; print('before'); "
+                           "env = jpgpe.rl.from_playground('CartpoleBalance'); print('after')")
+    assert printed == "before\nafter\n"
+
+
+def test_only_the_warp_notice_is_dropped(capsys, caplog):
+    with caplog.at_level("DEBUG", logger="jpgpe.rl"), envs._without_warp_notice():
+        print("Failed to import warp: No module named 'warp'")
+        print("something else")
+        print("Failed to import mujoco_warp: No module named 'warp'")
+    assert capsys.readouterr().out == "something else\n"
+    assert [r.getMessage() for r in caplog.records] == [
+        "Failed to import warp: No module named 'warp'",
+        "Failed to import mujoco_warp: No module named 'warp'"]

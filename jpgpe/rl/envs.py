@@ -14,9 +14,14 @@ with the structure, shapes and dtypes of ``reset``'s: ``lax.scan`` carries it.
 """
 from __future__ import annotations
 
+import contextlib
+import difflib
 import importlib.util
+import io
 import logging
 import numbers
+import re
+import sys
 from collections.abc import Mapping
 from typing import Any, NamedTuple
 
@@ -184,19 +189,23 @@ def from_playground(name: str, impl: str | None = None, **config_overrides):
     on a CUDA GPU; needs ``warp-lang``, else ``ImportError`` saying so). Environments
     without an ``impl`` setting ignore it. The backend that runs is logged (logger
     ``jpgpe.rl``) and is ``env.mjx_model.impl``. Needs the ``rl`` extra; raises
-    ``ImportError`` saying how to install it, ``ValueError`` for an unknown name or impl.
+    ``ImportError`` saying how to install it, ``ValueError`` for an unknown impl or name
+    (with the closest names). MJX's notice that Warp failed to import is dropped (logged
+    at debug level) unless ``impl="warp"``.
     """
+    impl = "jax" if impl is None else impl
+    if impl not in PLAYGROUND_IMPLS:
+        raise ValueError(f"impl must be one of {PLAYGROUND_IMPLS} (or None: 'jax'), got {impl!r}")
     try:
-        from mujoco_playground import registry
+        with contextlib.nullcontext() if impl == "warp" else _without_warp_notice():
+            from mujoco_playground import registry
     except ImportError as err:
         raise ImportError(f"jpgpe.rl.from_playground needs MuJoCo Playground: {INSTALL_HINT}"
                           ) from err
     if name not in registry.ALL_ENVS:
-        raise ValueError(f"unknown Playground environment {name!r}; allowed: "
+        raise ValueError(f"unknown Playground environment {name!r}; "
+                         f"{_did_you_mean(name, registry.ALL_ENVS)}allowed: "
                          f"{sorted(registry.ALL_ENVS)}")
-    impl = "jax" if impl is None else impl
-    if impl not in PLAYGROUND_IMPLS:
-        raise ValueError(f"impl must be one of {PLAYGROUND_IMPLS} (or None: 'jax'), got {impl!r}")
     if impl == "warp" and not _has_warp():
         raise ImportError("impl='warp' needs NVIDIA Warp on a CUDA GPU: pip install warp-lang "
                           "(or impl='jax', MJX in JAX, which needs nothing more)")
@@ -205,3 +214,35 @@ def from_playground(name: str, impl: str | None = None, **config_overrides):
         overrides["impl"] = impl
         _LOG.info("from_playground(%r): MJX implementation %r", name, impl)
     return registry.load(name, config_overrides=overrides or None)
+
+
+def _did_you_mean(name: str, names) -> str:
+    """``"did you mean 'X'? "`` for the names closest to ``name`` (case aside), or ``""``."""
+    by_lower = {n.lower(): n for n in names}
+    close = ([name.lower()] if name.lower() in by_lower
+             else difflib.get_close_matches(name.lower(), by_lower, n=3))
+    if not close:
+        return ""
+    quoted = [repr(by_lower[c]) for c in close]
+    either = quoted[0] if len(quoted) == 1 else f"{', '.join(quoted[:-1])} or {quoted[-1]}"
+    return f"did you mean {either}? "
+
+
+#: what MuJoCo's ``mujoco.mjx.warp`` prints where NVIDIA Warp is missing or broken
+_WARP_NOTICE = re.compile(r"Failed to import (mujoco_)?warp: ")
+
+
+@contextlib.contextmanager
+def _without_warp_notice():
+    """Drop the lines that ``mujoco.mjx`` prints on import when Warp (optional: MJX in
+    JAX needs none) fails to import, logging them at debug level; other output passes."""
+    printed = io.StringIO()
+    try:
+        with contextlib.redirect_stdout(printed):
+            yield
+    finally:
+        for line in printed.getvalue().splitlines(keepends=True):
+            if _WARP_NOTICE.match(line):
+                _LOG.debug("%s", line.rstrip())
+            else:
+                sys.stdout.write(line)
