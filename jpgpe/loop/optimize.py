@@ -19,6 +19,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .. import checkpoint as ckpt
+from .. import pytrees
 from .. import validation
 from . import checks, driver, fitness, keys, layouts, programs, results, steps, stopping, warm
 from . import progress as progress_bar
@@ -105,6 +106,7 @@ def optimize(strategy, fitness_fn: Callable[[Array], Array], key, *, num_evaluat
                              num_evaluations=50_000, num_runs=10)
         res.best_reward          # (10,)
     """
+    strategy, fitness_fn = pytrees.unwrap(strategy, fitness_fn)
     strategy = checks.check_strategy(strategy)
     num_evaluations = checks.check_budget(strategy, num_evaluations)
     num_runs = validation.positive_int("num_runs", num_runs)
@@ -130,8 +132,8 @@ def optimize(strategy, fitness_fn: Callable[[Array], Array], key, *, num_evaluat
     schedule = checks.schedule(num_evaluations // strategy.population_size, num_log_points)
     progs = programs.programs(strategy, fitness_fn, sign, shard, num_runs, unroll)
     if not progs.checked:
-        rows = strategy.population_size + steps.center_in_batch(progs.fitness, progs.layout)
-        fitness.check(progs.fitness, rows, strategy.num_params, dtype)
+        fitness.check(progs.fitness, strategy.population_size, strategy.num_params, dtype,
+                      steps.center_in_batch(progs.fitness, progs.layout))
         progs.checked.append(True)
 
     carry, curves = first_carry(progs, strategy, key, num_runs, hp, len(schedule), warm_start,
