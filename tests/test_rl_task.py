@@ -8,6 +8,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+import jpgpe
 from jpgpe import rl
 from jpgpe.rl import running_stats
 
@@ -335,3 +336,64 @@ def test_a_playground_envs_episode_length_is_its_configs():
         env = rl.from_playground("CartpoleBalance", **given)
         policy = rl.LinearPolicy(env.observation_size, env.action_size)
         assert rl.EnvTask(env, policy).episode_length == want
+
+
+def _python_return(env, policy, flat, key, length):
+    """One episode's return and steps by a Python loop over steps (no normalisation)."""
+    params, (state, ret) = policy.unflatten(jnp.asarray(flat)), (env.reset(key), 0.0)
+    for t in range(length):
+        state = env.step(state, policy.apply(params, state.obs))
+        ret += float(state.reward)
+        if float(state.done) != 0:
+            break
+    return ret, t + 1
+
+
+def test_the_centre_gets_its_own_episodes_in_the_populations_call():
+    env, length = PointMass(), 30
+    task = rl.EnvTask(env, POLICY, episode_length=length, num_episodes=2, center_episodes=5,
+                      normalize_obs=True)
+    pop, center = population(POLICY, 3), population(POLICY, 1, seed=1)[0]
+    values, value, state = task.evaluate_with_center(pop, center, KEY, task.init_state())
+    alone, _ = task.evaluate(pop, KEY, task.init_state())
+    np.testing.assert_array_equal(values, alone)  # the population as evaluate does
+    # the centre's keys: the population's 2, then 3 of its own from fold_in(key, 1)
+    keys = list(jax.random.split(KEY, 2)) + list(jax.random.split(jax.random.fold_in(KEY, 1), 3))
+    episodes = np.array([_python_return(env, POLICY, center, k, length) for k in keys])
+    np.testing.assert_allclose(value, episodes[:, 0].mean(), rtol=1e-5)
+    _, _, lengths = reference(env, POLICY, pop, KEY, 2, length)
+    assert int(state.count) == lengths.sum() + episodes[:, 1].sum()  # all merged
+    fewer = rl.EnvTask(env, POLICY, episode_length=length, num_episodes=2, center_episodes=1)
+    one = fewer.evaluate_with_center(pop, center, KEY, ())[1]
+    np.testing.assert_allclose(one, _python_return(env, POLICY, center, keys[0], length)[0],
+                               rtol=1e-5)  # fewer than the population: its first keys
+
+
+def test_by_default_the_centre_is_one_more_row_of_the_batch():
+    task = rl.EnvTask(PointMass(), POLICY, episode_length=30, num_episodes=3,
+                      normalize_obs=True)
+    pop, center = population(POLICY, 4), population(POLICY, 1, seed=1)[0]
+    values, value, state = task.evaluate_with_center(pop, center, KEY, task.init_state())
+    rows, together = task.evaluate(jnp.concatenate([pop, center[None]]), KEY,
+                                   task.init_state())
+    np.testing.assert_array_equal(values, rows[:-1])
+    np.testing.assert_array_equal(value, rows[-1])
+    for a, b in zip(jax.tree.leaves(state), jax.tree.leaves(together)):
+        np.testing.assert_array_equal(a, b)
+
+
+def test_optimize_evaluates_the_centre_with_center_episodes():
+    traced = []
+
+    class Counting(rl.EnvTask):
+        def _rollouts(self, rows, keys, stats):
+            traced.append(rows.shape[0])  # at trace time: the episodes of one call
+            return super()._rollouts(rows, keys, stats)
+
+    task = Counting(PointMass(), POLICY, episode_length=10, center_episodes=3)
+    strategy = jpgpe.PGPE(task.num_params, (-1.0, 1.0), num_pairs=2)  # 4 per update
+    res = jpgpe.optimize(strategy, task, jax.random.key(0), num_evaluations=40, num_runs=2,
+                         num_log_points=2, progress=False)
+    assert 4 + 3 in traced and 0 + 3 in traced  # every update's call, and the last point's
+    assert 4 + 1 not in traced  # not the centre as one row of one episode
+    assert np.all(np.isfinite(res.center_reward))

@@ -46,21 +46,22 @@ def update_with_fitness_state(strategy: Strategy, fit: fitness.Fitness, sign: fl
     evaluates with ``fold_in(key, 1)``; the strategy asks with ``key`` itself, so a plain
     fitness sees exactly the samples it always did. ``layout`` (a
     :class:`jpgpe.loop.layouts.Layout`) places the samples over devices. With
-    ``with_center`` the search centre of ``state`` is evaluated as one more row of the same
-    batch and ``center`` is its reward (else None).
+    ``with_center`` the search centre of ``state`` is evaluated in the same call
+    (``fit.evaluate_with_center``) and ``center`` is its reward (else None).
     """
     place_ask = layout.place_ask if layout is not None else (lambda pop, ask: (pop, ask))
     place_values = layout.place_values if layout is not None else (lambda values: values)
 
     def update(state, fitness_state, key):
         population, ask_state = place_ask(*strategy.ask(key, state))
-        rows = population
+        fit_key, center = jax.random.fold_in(key, 1), None
         if with_center:
-            rows = jnp.concatenate([population, strategy.center(state)[None]])
-        values, fitness_state = fit.evaluate(rows, jax.random.fold_in(key, 1), fitness_state)
-        values = sign * jnp.asarray(values).astype(population.dtype)
-        center = values[-1] if with_center else None
-        rewards = place_values(values[:population.shape[0]] if with_center else values)
+            values, center, fitness_state = fit.evaluate_with_center(
+                population, strategy.center(state), fit_key, fitness_state)
+            center = sign * jnp.asarray(center).astype(population.dtype)
+        else:
+            values, fitness_state = fit.evaluate(population, fit_key, fitness_state)
+        rewards = place_values(sign * jnp.asarray(values).astype(population.dtype))
         return strategy.tell(state, ask_state, rewards), fitness_state, population, rewards, center
 
     return update
@@ -75,12 +76,14 @@ def center_in_batch(fit: fitness.Fitness, layout=None) -> bool:
 
 def center_value(strategy: Strategy, fit: fitness.Fitness, sign: float) -> Callable:
     """``value(carry) -> reward`` of the centre of a run's state: one separate, uncounted
-    evaluation with ``fold_in(key, 2)`` whose fitness state is dropped."""
+    evaluation (``fit.evaluate_with_center`` of no population) with ``fold_in(key, 2)``
+    whose fitness state is dropped."""
     def value(carry):
         center = strategy.center(carry.state)
-        values, _ = fit.evaluate(center[None], jax.random.fold_in(carry.key, 2),
-                                 carry.fitness_state)
-        return sign * jnp.asarray(values)[0].astype(center.dtype)
+        _, value, _ = fit.evaluate_with_center(center[None][:0], center,
+                                               jax.random.fold_in(carry.key, 2),
+                                               carry.fitness_state)
+        return sign * jnp.asarray(value).astype(center.dtype)
 
     return value
 

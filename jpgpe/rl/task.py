@@ -64,6 +64,10 @@ class EnvTask:
         (``env.episode_length``, or a MuJoCo Playground env's config ``episode_length``);
         ``ValueError`` where it has none.
       num_episodes: episodes per evaluation, averaged (an int >= 1).
+      center_episodes: episodes of the search centre's evaluation in ``optimize`` (its
+        logged ``center_reward``): an int >= 1, default ``num_episodes``. The centre's
+        episodes start from the population's reset keys, then from more of their own
+        (:meth:`evaluate_with_center`).
       normalize_obs: policies see observations normalised by the running statistics
         carried in the evaluation state, clipped to ``[-obs_clip, obs_clip]``.
       obs_key: the entry of a dict observation that the policy reads.
@@ -77,9 +81,12 @@ class EnvTask:
     """
 
     def __init__(self, env, policy, *, episode_length=None, num_episodes=1,
-                 normalize_obs=False, obs_key=None, obs_clip=10.0, unroll=1):
+                 center_episodes=None, normalize_obs=False, obs_key=None, obs_clip=10.0,
+                 unroll=1):
         self.episode_length = env_episode_length(env, episode_length)
         self.num_episodes = positive_int("num_episodes", num_episodes)
+        self.center_episodes = positive_int(
+            "center_episodes", num_episodes if center_episodes is None else center_episodes)
         self.unroll = positive_int("unroll", unroll)
         if not isinstance(normalize_obs, bool):
             raise TypeError(f"normalize_obs must be True or False, got {normalize_obs!r}")
@@ -92,8 +99,8 @@ class EnvTask:
 
     def __repr__(self) -> str:
         return (f"EnvTask({type(self.env).__name__}, {self.policy!r}, episode_length="
-                f"{self.episode_length}, num_episodes={self.num_episodes}, normalize_obs="
-                f"{self.normalize_obs})")
+                f"{self.episode_length}, num_episodes={self.num_episodes}, center_episodes="
+                f"{self.center_episodes}, normalize_obs={self.normalize_obs})")
 
     @property
     def num_params(self) -> int:
@@ -128,6 +135,19 @@ class EnvTask:
         self._check_batch(params)
         self._check_state(state)
         return self._evaluate_jit(params, key, state)
+
+    def evaluate_with_center(self, params, center, key, state):
+        """``(values (P,), center value (), new_state)``: ``params`` as :meth:`evaluate`
+        does (``P`` may be 0) and the centre ``(num_params,)`` over ``center_episodes``
+        episodes, all in one batch of rollouts. The centre's reset keys are the
+        population's, then (beyond ``num_episodes``) more split from ``fold_in(key, 1)``;
+        ``new_state`` merges the observations of both."""
+        self._check_batch(params, allow_empty=True)
+        if jnp.shape(center) != (self.num_params,):
+            raise ValueError(f"center must be one flat vector ({self.num_params},), got "
+                             f"shape {jnp.shape(center)}")
+        self._check_state(state)
+        return self._with_center_jit(params, center, key, state)
 
     def __call__(self, params, key) -> jax.Array:
         """Values ``(P,)``, as :meth:`evaluate` from :meth:`init_state` (so no normalisation:
@@ -171,9 +191,9 @@ class EnvTask:
         return jax.vmap(lambda c, st: self._policy_jit(c, key, st, num_episodes))(centers, states)
 
     # ---- implementation --------------------------------------------------------------------
-    def _check_batch(self, params) -> None:
+    def _check_batch(self, params, allow_empty: bool = False) -> None:
         shape = jnp.shape(params)
-        if len(shape) != 2 or shape[1] != self.num_params or shape[0] == 0:
+        if len(shape) != 2 or shape[1] != self.num_params or shape[0] < (not allow_empty):
             raise ValueError(f"params must be a population (P, {self.num_params}) with P >= "
                              f"1 (num_params={self.num_params}), got shape {shape}")
 
@@ -185,10 +205,9 @@ class EnvTask:
             raise ValueError(f"state must be what init_state() returns (normalize_obs="
                              f"{self.normalize_obs}): {like}; got {state!r}")
 
-    def _returns(self, params, key, stats, num_episodes: int):
-        """Returns ``(P, E)`` and the accumulators ``(P, E, ...)`` (or ``()``)."""
-        keys = jax.random.split(key, num_episodes)
-
+    def _rollouts(self, rows, keys, stats):
+        """Returns ``(M,)`` and accumulators ``(M, ...)`` (or ``()``) of one episode per row
+        ``rows[i]`` from reset key ``keys[i]``: one ``vmap``."""
         def one(flat, episode_key):
             policy_params = self.policy.unflatten(flat)
 
@@ -201,14 +220,47 @@ class EnvTask:
                            obs_key=self.spec.obs_key, track_obs=self.normalize_obs,
                            unroll=self.unroll)
 
-        over_episodes = jax.vmap(one, in_axes=(None, 0))
-        return jax.vmap(over_episodes, in_axes=(0, None))(params, keys)
+        return jax.vmap(one)(rows, keys)
+
+    def _returns(self, params, key, stats, num_episodes: int, center=None):
+        """Returns ``(P, E)`` (and with ``center`` its ``(center_episodes,)``) and the
+        accumulators of all episodes, member by member, the centre's last."""
+        keys = jax.random.split(key, num_episodes)
+        num_members = params.shape[0]
+        rows = jnp.repeat(params, num_episodes, axis=0)
+        row_keys = jnp.tile(keys, (num_members,) + (1,) * (keys.ndim - 1))
+        if center is not None:
+            rows = jnp.concatenate([rows, jnp.broadcast_to(center, (self.center_episodes,
+                                                                    center.shape[0]))])
+            row_keys = jnp.concatenate([row_keys, self._center_keys(key, keys)])
+        returns, acc = self._rollouts(rows, row_keys, stats)
+        split = num_members * num_episodes
+        members = returns[:split].reshape(num_members, num_episodes)
+        return (members, acc) if center is None else (members, returns[split:], acc)
+
+    def _center_keys(self, key, keys):
+        """The centre's ``center_episodes`` reset keys: the population's, then more."""
+        extra = self.center_episodes - keys.shape[0]
+        if extra <= 0:
+            return keys[:self.center_episodes]
+        return jnp.concatenate([keys, jax.random.split(jax.random.fold_in(key, 1), extra)])
+
+    def _merged(self, state, acc):
+        return running_stats.merge(state, running_stats.combine(acc)) if self.normalize_obs \
+            else state
 
     def _evaluate(self, params, key, state):
         returns, acc = self._returns(params, key, state, self.num_episodes)
-        if self.normalize_obs:
-            state = running_stats.merge(state, running_stats.combine(acc))
-        return returns.mean(axis=1), state
+        return returns.mean(axis=1), self._merged(state, acc)
+
+    def _evaluate_with_center(self, params, center, key, state):
+        returns, center_returns, acc = self._returns(params, key, state, self.num_episodes,
+                                                     center)
+        return returns.mean(axis=1), center_returns.mean(), self._merged(state, acc)
+
+    @functools.cached_property
+    def _with_center_jit(self):
+        return jax.jit(self._evaluate_with_center)
 
     @functools.cached_property
     def _evaluate_jit(self):
