@@ -9,6 +9,7 @@ import jax.numpy as jnp
 import pytest
 
 from jpgpe import rl
+from jpgpe import imports
 from jpgpe.rl import envs
 
 
@@ -198,8 +199,15 @@ def test_from_playground_drops_mjx_notice_that_warp_failed_to_import():
     assert printed == "before\nafter\n"
 
 
+def test_building_the_mjx_pendulum_drops_the_notice_too():
+    printed = _run_quietly("import jax.numpy as jnp; from jpgpe.tasks.pendulum import Pendulum; "
+                           "print('before'); Pendulum(simulator='mjx', num_steps=2)"
+                           ".rollout(jnp.zeros((1, 3))); print('after')")
+    assert printed == "before\nafter\n"
+
+
 def test_only_the_warp_notice_is_dropped(capsys, caplog):
-    with caplog.at_level("DEBUG", logger="jpgpe.rl"), envs._without_warp_notice():
+    with caplog.at_level("DEBUG", logger="jpgpe"), imports.without_warp_notice():
         print("Failed to import warp: No module named 'warp'")
         print("something else")
         print("Failed to import mujoco_warp: No module named 'warp'")

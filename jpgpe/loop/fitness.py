@@ -32,8 +32,9 @@ class Fitness(NamedTuple):
 
     ``evaluate(params, key, state) -> (values, state)``, ``init_state(key) -> state``
     (``()`` for plain and keyed ones), ``evaluate_with_center(params, center, key, state)
-    -> (values, center value, state)`` (``P`` may be 0). ``uses_key``: whether ``evaluate`` reads ``key``
-    (plain fitness functions get none, so their runs draw exactly the keys they always did).
+    -> (values, center value, state)`` (``P`` may be 0). ``uses_key``: whether
+    ``evaluate`` reads ``key`` (plain fitness functions get none, so their runs draw exactly
+    the keys they always did).
     """
 
     evaluate: Callable

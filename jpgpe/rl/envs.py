@@ -17,17 +17,15 @@ from __future__ import annotations
 import contextlib
 import difflib
 import importlib.util
-import io
 import logging
 import numbers
-import re
-import sys
 from collections.abc import Mapping
 from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
 
+from .. import imports
 from ..validation import positive_int
 
 PROTOCOL_FIELDS = ("obs", "reward", "done")
@@ -197,7 +195,7 @@ def from_playground(name: str, impl: str | None = None, **config_overrides):
     if impl not in PLAYGROUND_IMPLS:
         raise ValueError(f"impl must be one of {PLAYGROUND_IMPLS} (or None: 'jax'), got {impl!r}")
     try:
-        with contextlib.nullcontext() if impl == "warp" else _without_warp_notice():
+        with contextlib.nullcontext() if impl == "warp" else imports.without_warp_notice():
             from mujoco_playground import registry
     except ImportError as err:
         raise ImportError(f"jpgpe.rl.from_playground needs MuJoCo Playground: {INSTALL_HINT}"
@@ -229,20 +227,3 @@ def _did_you_mean(name: str, names) -> str:
 
 
 #: what MuJoCo's ``mujoco.mjx.warp`` prints where NVIDIA Warp is missing or broken
-_WARP_NOTICE = re.compile(r"Failed to import (mujoco_)?warp: ")
-
-
-@contextlib.contextmanager
-def _without_warp_notice():
-    """Drop the lines that ``mujoco.mjx`` prints on import when Warp (optional: MJX in
-    JAX needs none) fails to import, logging them at debug level; other output passes."""
-    printed = io.StringIO()
-    try:
-        with contextlib.redirect_stdout(printed):
-            yield
-    finally:
-        for line in printed.getvalue().splitlines(keepends=True):
-            if _WARP_NOTICE.match(line):
-                _LOG.debug("%s", line.rstrip())
-            else:
-                sys.stdout.write(line)

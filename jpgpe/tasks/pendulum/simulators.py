@@ -30,6 +30,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from jpgpe import imports
 from jpgpe.tasks.pendulum.physics import GRAVITY_TORQUE, HINGE_INERTIA
 
 
@@ -113,7 +114,8 @@ def coulomb_friction(qvel, coulomb, dt, inv_mass):
 def mjx(mjcf: str, dtype) -> Simulator:
     """``mujoco.mjx.step`` on the model ``mjcf``, every float of model and data in ``dtype``."""
     import mujoco
-    from mujoco import mjx as _mjx
+    with imports.without_warp_notice():
+        from mujoco import mjx as _mjx
 
     # Built once, as concrete arrays even when first touched inside someone's jit.
     with jax.ensure_compile_time_eval():
