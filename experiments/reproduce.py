@@ -75,6 +75,14 @@ PAPER_CLAIMS = {
 #: figures whose --quick sizes are too small to show anything (the pendulum never balances)
 SMOKE_ONLY = ("fig7", "fig8")
 
+#: the label of every --quick row (its sizes test the code, not the paper's claims), and
+#: that of the SMOKE_ONLY figures
+SMOKE_LABEL = "smoke test (tiny sizes, not a result): "
+SMOKE_ZEROS = "smoke test (tiny sizes: zeros expected, not a result): "
+
+#: characters per line of the final table's result column (longer results wrap)
+RESULT_WIDTH = 72
+
 
 def headline(fig: str, result: dict) -> str:
     """A one-line measured result of a figure, for the final table."""
@@ -229,8 +237,8 @@ def run_figure(fig: str, args, root: Path) -> dict:
     t0 = time.perf_counter()
     try:
         status, text = "ok", headline(fig, module.main(argv) or {})
-        if args.quick and fig in SMOKE_ONLY:
-            text = "smoke test (tiny sizes: zeros expected, not a result): " + text
+        if args.quick:
+            text = (SMOKE_ZEROS if fig in SMOKE_ONLY else SMOKE_LABEL) + text
     except SystemExit as e:  # argparse errors inside a figure
         status, text = "failed", f"exit {e.code}"
     except Exception as e:
@@ -259,8 +267,9 @@ def main(argv=None) -> int:
     print("\n" + "=" * 80)
     columns = ["figure", "status", "wall_s"] + (["process_wall_s"] if args.jobs > 1 else [])
     tables.print_table(table, columns=columns + ["result"],
-                       title="reproduce: results" + (" (--quick: tiny sizes, not the paper's)"
-                                                     if args.quick else ""))
+                       title="reproduce: results" + (" (--quick: smoke tests at tiny sizes, "
+                                                     "not the paper's)" if args.quick else ""),
+                       wrap={"result": RESULT_WIDTH})
     print(f"outputs under {root}/")
     if args.summary:
         records.write_json(args.summary, {"figures": table, "quick": args.quick,

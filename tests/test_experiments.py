@@ -331,4 +331,25 @@ def test_quick_pendulum_rows_are_labelled_smoke_tests(tmp_path, monkeypatch):
         args = reproduce.build_parser().parse_args(["--quick"] if quick else [])
         text = reproduce.run_figure("fig7", args, tmp_path)["result"]
         assert text.startswith("smoke test") == smoke
+        assert ("zeros expected" in text) == smoke
         assert "paper PGPE (1 pairs): centre balancing 0/3, best sample 0/3" in text
+    fake.main = lambda argv: {"rows": [{"algorithm": "MPGPE", "final_best": 1.0,
+                                        "reached": "4/4"}]}  # a quick Fig. 2 row
+    monkeypatch.setitem(reproduce.FIGURES, "fig2", "fake.fig7_fake")
+    text = reproduce.run_figure("fig2", reproduce.build_parser().parse_args(["--quick"]),
+                                tmp_path)["result"]
+    assert text.startswith(reproduce.SMOKE_LABEL) and "MPGPE: 1 of max, reached 4/4" in text
+
+
+def test_long_cells_wrap_onto_lines_of_their_row():
+    from tools.reporting import format_table
+
+    rows = [{"figure": "fig2", "result": "; ".join(f"part {i} of a long result" for i in range(8))},
+            {"figure": "fig3", "result": "short"}]
+    lines = format_table(rows, wrap={"result": 40}).splitlines()
+    assert max(len(line) for line in lines) <= len("figure") + 2 + 40
+    assert lines[2].startswith("fig2") and lines[3].startswith(" " * len("figure"))
+    assert lines[-1].startswith("fig3") and lines[-1].endswith("short")
+    joined = " ".join(line[len("figure") + 2:].strip() for line in lines[2:-1])
+    assert joined == rows[0]["result"]  # nothing lost or reordered
+    assert format_table(rows).count("\n") == 3  # no wrap unless asked

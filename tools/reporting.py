@@ -20,6 +20,7 @@ import platform
 import shlex
 import subprocess
 import sys
+import textwrap
 import time
 from importlib import metadata as _importlib_metadata
 from pathlib import Path
@@ -231,7 +232,7 @@ def fmt(value: Any) -> str:
 
 
 def format_table(rows: Sequence[Mapping[str, Any]], columns: Sequence[str] | None = None, *,
-                 align: str = "left") -> str:
+                 align: str = "left", wrap: Mapping[str, int] | None = None) -> str:
     """A plain-text table of dict rows.
 
     Args:
@@ -239,6 +240,8 @@ def format_table(rows: Sequence[Mapping[str, Any]], columns: Sequence[str] | Non
       columns: the columns, in order (default: the union of the rows' keys, first seen
         first).
       align: ``"left"`` or ``"right"`` (numbers line up on the right).
+      wrap: column -> characters per line: longer cells of that column wrap at spaces onto
+        continuation lines of their row.
     """
     rows = list(rows)
     if not rows:
@@ -250,18 +253,28 @@ def format_table(rows: Sequence[Mapping[str, Any]], columns: Sequence[str] | Non
     if align not in ("left", "right"):
         raise ValueError(f"align must be 'left' or 'right', got {align!r}")
     pad = str.ljust if align == "left" else str.rjust
-    cells = [[fmt(r.get(c)) for c in columns] for r in rows]
-    widths = [max(len(c), *(len(row[i]) for row in cells)) for i, c in enumerate(columns)]
+    cells = [[_wrapped(fmt(r.get(c)), (wrap or {}).get(c)) for c in columns] for r in rows]
+    widths = [max(len(c), *(len(line) for row in cells for line in row[i]))
+              for i, c in enumerate(columns)]
     lines = ["  ".join(pad(c, w) for c, w in zip(columns, widths)),
              "  ".join("-" * w for w in widths)]
-    lines += ["  ".join(pad(v, w) for v, w in zip(row, widths)) for row in cells]
+    for row in cells:
+        for k in range(max(len(cell) for cell in row)):
+            parts = [pad(cell[k] if k < len(cell) else "", w) for cell, w in zip(row, widths)]
+            lines.append("  ".join(parts).rstrip())
     return "\n".join(lines)
 
 
+def _wrapped(text: str, width: int | None) -> list[str]:
+    """``text`` as lines of at most ``width`` characters (broken at spaces), or one line."""
+    return (textwrap.wrap(text, width) or [""]) if width else [text]
+
+
 def print_table(rows: Sequence[Mapping[str, Any]], columns: Sequence[str] | None = None,
-                title: str | None = None, *, align: str = "left") -> str:
+                title: str | None = None, *, align: str = "left",
+                wrap: Mapping[str, int] | None = None) -> str:
     """Print :func:`format_table` (after a ``== title`` line, if given); returns the text."""
-    text = format_table(rows, columns, align=align)
+    text = format_table(rows, columns, align=align, wrap=wrap)
     if title:
         text = f"\n== {title}\n{text}"
     print(text, flush=True)
