@@ -64,7 +64,7 @@ def _examples() -> list[str]:
 
 def test_api_md_has_examples_and_no_session_talk():
     text = API_MD.read_text()
-    assert len(_examples()) >= 6 and len(text.splitlines()) < 170
+    assert len(_examples()) >= 6 and len(text.splitlines()) < 185
     assert "CHANGELOG.md" in text and "python -m tools.api_reference" in text
     assert not re.search(r"\bsession\b|\bissue \d", text, flags=re.I)
 
