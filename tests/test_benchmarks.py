@@ -220,14 +220,14 @@ def test_the_static_kernel_count_reads_loops_and_their_trip_counts():
 
 
 def test_the_gpu_evidence_command_runs_on_the_cpu(tmp_path):
-    """``QUICK=1 bash benchmarks/gpu_batch.sh evidence`` (CPU sizes) brings back the 6
+    """``QUICK=1 bash benchmarks/gpu_session.sh evidence`` (CPU sizes) brings back the 6
     files a lent machine returns (at most 8), the JSON of every part in evidence.tgz."""
     import os
     import tarfile
 
     out = tmp_path / "out"
     env = {**os.environ, "QUICK": "1", "OUT": str(out), "JOBS": "1"}
-    proc = subprocess.run(["bash", "benchmarks/gpu_batch.sh", "evidence"], cwd=ROOT, env=env,
+    proc = subprocess.run(["bash", "benchmarks/gpu_session.sh", "evidence"], cwd=ROOT, env=env,
                           capture_output=True, text=True, timeout=900)
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
     files = sorted(p.name for p in out.iterdir())

@@ -1,22 +1,22 @@
 #!/bin/bash
 # The GPU measurements, batched so that one GPU machine runs them in few calls.
 #
-#   bash benchmarks/gpu_batch.sh strategies   # evosax side by side, paper protocol, large batch,
+#   bash benchmarks/gpu_session.sh strategies   # evosax side by side, paper protocol, large batch,
 #                                               # profile, microbench, the working tree against
 #                                               # every .gpu/jpgpe-<tag>.tar (git archive <sha> jpgpe)
-#   bash benchmarks/gpu_batch.sh pendulum     # MJX and analytic rollouts, byte model, unroll sweep
-#   bash benchmarks/gpu_batch.sh twin_unroll  # the twin's unroll at the batches of Figs. 7-8
+#   bash benchmarks/gpu_session.sh pendulum     # MJX and analytic rollouts, byte model, unroll sweep
+#   bash benchmarks/gpu_session.sh twin_unroll  # the twin's unroll at the batches of Figs. 7-8
 #                                               # (the TWIN_GPU_UNROLL table of jpgpe/platforms.py)
-#   STOP_AFTER=300 bash benchmarks/gpu_batch.sh user_loop  # optimize vs bare loop vs evosax,
+#   STOP_AFTER=300 bash benchmarks/gpu_session.sh user_loop  # optimize vs bare loop vs evosax,
 #                                               # then the whole reproduction, timed
-#   bash benchmarks/gpu_batch.sh rl          # env steps/s through optimize (needs .whl-rl/)
-#   JOBS=4 COMPILE_CACHE=/tmp/xla bash benchmarks/gpu_batch.sh reproduce  # the reproduction in
+#   bash benchmarks/gpu_session.sh rl          # env steps/s through optimize (needs .whl-rl/)
+#   JOBS=4 COMPILE_CACHE=/tmp/xla bash benchmarks/gpu_session.sh reproduce  # the reproduction in
 #                                               # JOBS processes, timed -> reproduce.json, repro.tgz
-#   MAP_SECONDS=380 bash benchmarks/gpu_batch.sh map          # the Fig. 7 map -> map.tgz
-#   FACTORIAL_SECONDS=430 bash benchmarks/gpu_batch.sh factorial  # the readings factorial -> rf.tgz
-#   FIGS=fig7,fig8 bash benchmarks/gpu_batch.sh end_to_end   # full-size reproduction, timed;
+#   MAP_SECONDS=380 bash benchmarks/gpu_session.sh map          # the Fig. 7 map -> map.tgz
+#   FACTORIAL_SECONDS=430 bash benchmarks/gpu_session.sh factorial  # the readings factorial -> rf.tgz
+#   FIGS=fig7,fig8 bash benchmarks/gpu_session.sh end_to_end   # full-size reproduction, timed;
 #                                               # again without FIGS (--resume) for the rest
-#   bash benchmarks/gpu_batch.sh evidence    # the loop's GPU evidence in one call (<= 9 min,
+#   bash benchmarks/gpu_session.sh evidence    # the loop's GPU evidence in one call (<= 9 min,
 #                                               # 6 files): kernels per update (HLO + profiler
 #                                               # trace), optimize / bare / evosax / the version in
 #                                               # .gpu/jpgpe-<sha>.tar at E = 2e3, 2e4, 2e5, env
@@ -166,7 +166,7 @@ case "${1:-}" in
         ${STOP_AFTER:+--stop-after $STOP_AFTER} ${COMPILE_CACHE:+--compile-cache $COMPILE_CACHE}
     fi
     ;;
-  *) echo "usage: bash benchmarks/gpu_batch.sh evidence|strategies|pendulum|twin_unroll|user_loop|rl|reproduce|map|factorial|scaling|end_to_end" >&2
+  *) echo "usage: bash benchmarks/gpu_session.sh evidence|strategies|pendulum|twin_unroll|user_loop|rl|reproduce|map|factorial|scaling|end_to_end" >&2
      exit 2 ;;
 esac
 # one archive: few files to bring back from the machine
