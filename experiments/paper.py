@@ -20,6 +20,7 @@ from types import MappingProxyType
 from typing import Mapping
 
 from jpgpe.presets import ALGORITHMS, algorithm_name
+from jpgpe.tasks.pendulum import physics
 
 # ---------------------------------------------------------------------- step sizes
 #: the paper's "standard" meta-parameters (Figs. 3, 4): α_μ = α_σ = 0.2, α_π = 0.1
@@ -138,12 +139,80 @@ FIG6_DIMS = (20, 200, 2000)
 #: Figs. 3/4: the ES recombinations searched, and the runs per ES setting of the search
 ES_RECOMBINATIONS = ("none", "intermediate")
 ES_SEARCH_RUNS = 10
-#: Figs. 7/8: the episode length, and a run *balances* when its return (steps in the zone)
-#: is at least this fraction of it
+#: Figs. 7/8: our pole's episode length, and a run *balances* when its return (steps in the
+#: zone) is at least this fraction of the episode
 PENDULUM_STEPS = 2000
 BALANCE_FRACTION = 0.25
-#: Fig. 8: the velocity weight of the (bias, angle) slice
+#: Fig. 8: the velocity weight of the (bias, angle) slice on our pole
 FIG8_OMEGA_WEIGHT = 25.0
+
+# ---------------------------------------------------------------------- Figs. 7/8: models
+# The registered Fig. 7 map's variant design (docs/research/fig7_map.md §2): pole {PyBrain
+# box, ours} x friction x input scaling {raw, PyBrain} x episode length {1001, 2000}, the
+# motor in each (pole, friction)'s 3-reversal band. The map (experiments.studies.fig7_design)
+# and the Fig. 7/8 scripts (their --model) both take the variants from here.
+
+#: friction level -> (viscous b in N m s, Coulomb bound in N m)
+FIG7_FRICTIONS = MappingProxyType({"none": (0.0, 0.0), "viscous0.01": (0.01, 0.0),
+                                   "viscous0.1": (0.1, 0.0),
+                                   "coulomb0.05": (0.0, physics.PYBRAIN_COULOMB)})
+#: the PyBrain pole's motor per friction level: midpoints of the 3-reversal bands (N m)
+FIG7_PYBRAIN_MOTORS = MappingProxyType({"none": 0.203, "viscous0.01": 0.222,
+                                        "viscous0.1": 0.424,
+                                        "coulomb0.05": physics.PYBRAIN_U_MAX})
+#: our pole's motor at every friction level: r = 0.25
+FIG7_POINT_MOTOR = physics.torque_limit(0.25)
+#: the variant closest to the paper and the author's code, and our own task
+FIG7_PYBRAIN_VARIANT = "pybrain/coulomb0.05/pybrain/T1001"
+FIG7_CURRENT_VARIANT = "point/viscous0.01/raw/T2000"
+
+
+def fig7_variants() -> list[dict]:
+    """The map's 32 registered variants in registration order (pole, friction, scaling, T)."""
+    out = []
+    for pole in ("pybrain", "point"):
+        for friction, (b, f) in FIG7_FRICTIONS.items():
+            for scaling in ("raw", "pybrain"):
+                for steps in (1001, 2000):
+                    u = FIG7_PYBRAIN_MOTORS[friction] if pole == "pybrain" else FIG7_POINT_MOTOR
+                    out.append(dict(index=len(out), name=f"{pole}/{friction}/{scaling}/T{steps}",
+                                    pole=pole, friction=friction, scaling=scaling,
+                                    num_steps=steps, u_max=u, damping=b, coulomb=f))
+    return out
+
+
+#: Figs. 7/8's ``--model`` -> the map variant it simulates. The default, ``pybrain``, is the
+#: author's PyBrain pendulum, the one variant of 32 where the map reproduced Fig. 7's
+#: contrast (SyS-MPGPE K = 10 26/30, K = 5 21/30, PGPE 0/30); ``ours`` is the project's
+#: pole (0/30 for every method).
+PENDULUM_MODELS = MappingProxyType({"pybrain": FIG7_PYBRAIN_VARIANT,
+                                    "ours": FIG7_CURRENT_VARIANT})
+DEFAULT_PENDULUM_MODEL = "pybrain"
+#: Fig. 8's velocity weight per model: ours the registered slice's; PyBrain's the median
+#: w_omega of the map's balancing SyS-MPGPE K = 10 final centres on that model (26 of 30,
+#: results/fig7_map/cpu_pybrain_r30; at w_omega = 25 no cell of that model balances)
+FIG8_OMEGA_WEIGHTS = MappingProxyType({"pybrain": 35.46, "ours": FIG8_OMEGA_WEIGHT})
+
+
+def pendulum_variant(model: str) -> dict:
+    """The map variant of a Fig. 7/8 model (a key of :data:`PENDULUM_MODELS`)."""
+    name = PENDULUM_MODELS[model]
+    return next(v for v in fig7_variants() if v["name"] == name)
+
+
+def pendulum_task(model: str, **overrides):
+    """The :class:`~jpgpe.tasks.pendulum.Pendulum` of a model's map variant; ``overrides``
+    (simulator, num_steps, damping, ...) go to the constructor."""
+    from jpgpe.tasks.pendulum import Pendulum
+    from jpgpe.tasks.pendulum.traced_constants import SCALINGS
+
+    v = pendulum_variant(model)
+    angle_scale, velocity_scale = SCALINGS[v["scaling"]]
+    ratio = v["u_max"] / physics.POLES[v["pole"]].gravity_torque
+    settings = dict(pole=v["pole"], torque_ratio=ratio,
+                    damping=v["damping"], coulomb=v["coulomb"], num_steps=v["num_steps"],
+                    angle_scale=angle_scale, velocity_scale=velocity_scale)
+    return Pendulum(**{**settings, **overrides})
 
 _QUICK_RASTRIGIN = dict(runs=4, evaluations=20_000, log_points=50, dims=20)
 _QUICK_ES = dict(_QUICK_RASTRIGIN, search_runs=2, es_populations=((6, 36), (30, 200)))
@@ -168,10 +237,10 @@ FIGURES = MappingProxyType({
                               budget_growth=4.0)),
     "fig7": Figure("fig7", "pendulum", True, 3, PENDULUM_INTERVAL, 10, 100_000, 200,
                    {"SysMPGPE": FIG7_RATES, "PGPE": FIG7_RATES},
-                   options=dict(big_pairs=1000, big_evaluations=500_000, steps=PENDULUM_STEPS),
+                   options=dict(big_pairs=1000, big_evaluations=500_000),
                    quick=dict(runs=3, evaluations=400, big_pairs=20, big_evaluations=800,
                               steps=200, log_points=10)),
     "fig8": Figure("fig8", "pendulum", True, 3, PENDULUM_INTERVAL, 1, 1, 1, {},
-                   options=dict(grid=256, steps=PENDULUM_STEPS, omega_weight=FIG8_OMEGA_WEIGHT),
+                   options=dict(grid=256),
                    quick=dict(grid=24, steps=200)),
 })

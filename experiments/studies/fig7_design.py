@@ -5,7 +5,9 @@ and ``_slice`` parts) takes these from here, so none imports another for them. T
 the registered one (docs/research/fig7_map.md): 32 variants = pole {PyBrain box, ours} x
 friction {none, viscous 0.01, viscous 0.1, Coulomb 0.05} x input scaling {raw, PyBrain} x
 episode length {1001, 2000}, the motor in each (pole, friction)'s 3-reversal band, and five
-algorithm cells per variant, PGPE and SyS-MPGPE with K in {2, 3, 5, 10}.
+algorithm cells per variant, PGPE and SyS-MPGPE with K in {2, 3, 5, 10}. The variants are
+defined in :mod:`experiments.paper` (``fig7_variants``; the Fig. 7/8 scripts' ``--model``
+runs two of them) and re-exported here as :func:`design`.
 """
 from __future__ import annotations
 
@@ -15,19 +17,12 @@ from pathlib import Path
 import numpy as np
 
 from jpgpe.tasks.pendulum import traced_constants as tc
-from jpgpe.tasks.pendulum.physics import torque_limit
+
+from experiments.paper import FIG7_PYBRAIN_VARIANT as PYBRAIN_VARIANT
+from experiments.paper import fig7_variants as design
 
 #: (algorithm, K) in registration order; cell index = variant index * 5 + algorithm index
 ALGORITHMS = (("PGPE", 1), ("SysMPGPE", 2), ("SysMPGPE", 3), ("SysMPGPE", 5), ("SysMPGPE", 10))
-#: friction level -> (viscous b in N m s, Coulomb bound in N m)
-FRICTIONS = {"none": (0.0, 0.0), "viscous0.01": (0.01, 0.0), "viscous0.1": (0.1, 0.0),
-             "coulomb0.05": (0.0, 0.05)}
-#: the PyBrain pole's motor per friction level: midpoints of the 3-reversal bands (N m)
-PYBRAIN_MOTOR = {"none": 0.203, "viscous0.01": 0.222, "viscous0.1": 0.424, "coulomb0.05": 0.253}
-POINT_MOTOR = torque_limit(0.25)
-PYBRAIN_VARIANT = "pybrain/coulomb0.05/pybrain/T1001"
-CURRENT_VARIANT = "point/viscous0.01/raw/T2000"
-
 #: a result folder's runs (per run arrays) and its description (variants, timing, command)
 RUNS_FILE = "runs.npz"
 META_FILE = "meta.json"
@@ -42,20 +37,6 @@ def group_key(name: str, k: int) -> str:
 
 #: the algorithm cells' keys, in registration order
 GROUPS = tuple(group_key(name, k) for name, k in ALGORITHMS)
-
-
-def design() -> list[dict]:
-    """The 32 registered variants in registration order (pole, friction, scaling, T)."""
-    out = []
-    for pole in ("pybrain", "point"):
-        for friction, (b, f) in FRICTIONS.items():
-            for scaling in ("raw", "pybrain"):
-                for steps in (1001, 2000):
-                    u = PYBRAIN_MOTOR[friction] if pole == "pybrain" else POINT_MOTOR
-                    out.append(dict(index=len(out), name=f"{pole}/{friction}/{scaling}/T{steps}",
-                                    pole=pole, friction=friction, scaling=scaling,
-                                    num_steps=steps, u_max=u, damping=b, coulomb=f))
-    return out
 
 
 def select(spec: str) -> list[dict]:
