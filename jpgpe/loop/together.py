@@ -187,7 +187,7 @@ def optimize_together(strategies: Sequence, fitness_fn: Callable, keys, *,
     evaluations = np.cumsum(np.asarray(schedule) * strategies[0].population_size)
     bar = progress_bar.Progress("+".join(type(s).__name__ for s in strategies), evaluations,
                                 0, sign, progress)
-    joint, curves = driver.run_segments(
+    joint, curves, _ = driver.run_segments(
         segment, Joint(tuple(carries)), curves, schedule, size, 0,
         lambda seg: bar.advance(seg.stop, np.concatenate(
             [np.asarray(b) for b in seg.carry.best_reward])))
