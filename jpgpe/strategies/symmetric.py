@@ -84,7 +84,10 @@ class SysMPGPE(MixturePGPE):
         self._check_mixture(state.mixture)
         centers, eps, comps, chosen = dist.sample_symmetric(
             key, state.mixture, self.num_pairs, return_chosen=True)
-        population = jnp.concatenate([centers + eps, centers - eps], axis=0)
+        # μ + s·ε for s = +1, -1 (exactly μ + ε and μ − ε): one elementwise producer that a
+        # GPU fuses into the fitness's first fusion, where a concatenate was a kernel of its own
+        signs = jnp.array([1.0, -1.0], eps.dtype)[:, None, None]
+        population = (centers[None] + signs * eps[None]).reshape(-1, eps.shape[-1])
         return population, SymmetricAsk(eps, comps, chosen)
 
     def _guarded_tell(self, state: MixtureState, ask: SymmetricAsk, rewards: Array, ok):
