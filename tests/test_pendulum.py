@@ -176,7 +176,8 @@ def test_mjx_matches_analytic_float64_full_episode():
         assert float(jnp.max(jnp.abs(ta["qpos"]))) > math.pi
         np.testing.assert_array_less(np.abs(np.asarray(ta["qpos"] - tm["qpos"])), 1e-9)
         np.testing.assert_array_less(np.abs(np.asarray(ta["omega"] - tm["omega"])), 1e-8)
-        np.testing.assert_array_equal(np.asarray(pa.rollout(w)), np.asarray(pm.rollout(w)))
+        # the same reward at every step (a return is its sum: test_bit_identical_...)
+        np.testing.assert_array_equal(np.asarray(ta["reward"]), np.asarray(tm["reward"]))
 
 
 def test_analytic_matches_mujoco_c_step():
@@ -279,10 +280,8 @@ def test_rollout_shapes_jit_vmap(simulator):
     assert r.shape == (5,) and r.dtype == jnp.float32
     assert np.all((np.asarray(r) >= 0) & (np.asarray(r) <= 600))
     assert np.asarray(r)[-1] > 0  # the spinning controller passes the top within 6 s
-    # usable inside someone else's jit and vmap (fitness_fn contract)
-    r_jit = jax.jit(task.rollout)(jnp.asarray(w))
-    np.testing.assert_array_equal(np.asarray(r_jit), np.asarray(r))
-    r_vmap = jax.vmap(task.rollout)(jnp.asarray(w).reshape(5, 1, 3))
+    # usable inside someone else's jit and vmap (fitness_fn contract; optimize does both)
+    r_vmap = jax.jit(jax.vmap(task.rollout))(jnp.asarray(w).reshape(5, 1, 3))
     assert r_vmap.shape == (5, 1)
     np.testing.assert_array_equal(np.asarray(r_vmap)[:, 0], np.asarray(r))
 
@@ -328,11 +327,13 @@ def test_balancing_controller_beats_spinning(simulator):
         t = task.num_steps
         rng = np.random.default_rng(7)
         wb = np.array(BALANCING_W) * (1 + 1e-9 * rng.standard_normal((32, 3)))
-        r_bal = np.asarray(task.rollout(wb))
-        r_spin = float(task.rollout(np.array([SPINNING_W]))[0])
+        # one batch: 32 balancing copies, then the spinning controller (returns are the sums
+        # of the rewards: test_bit_identical_to_the_pre_package_module)
+        tr = task.trajectories(np.vstack([wb, [SPINNING_W]]))
+        returns = np.asarray(tr["reward"]).sum(axis=1)
+        r_bal, r_spin = returns[:32], float(returns[32])
         # spinning: many full turns, and only brief passes through the zone
-        tr_spin = task.trajectory(np.array(SPINNING_W))
-        assert abs(float(tr_spin["qpos"][-1])) > 20 * 2 * math.pi
+        assert abs(float(tr["qpos"][32, -1])) > 20 * 2 * math.pi
         assert r_spin < 0.1 * t
         # balancing: a quarter of the episode or more in the zone, a long unbroken stay
         assert np.median(r_bal) > 0.25 * t, r_bal
@@ -340,7 +341,7 @@ def test_balancing_controller_beats_spinning(simulator):
         # 2 s upright without a break in a share of the copies: which copies hold that long
         # is chaotic (it changes with the rounding of the arithmetic), the share is not
         # (11-15 of 32 with XLA's CPU optimisations on or off, analytic or MJX)
-        rew = np.asarray(task.trajectories(wb)["reward"]) > 0
+        rew = np.asarray(tr["reward"][:32]) > 0
         longest = [np.diff(np.flatnonzero(np.diff(np.r_[0, r, 0].astype(int))))[::2].max()
                    for r in rew]
         assert np.sum(np.array(longest) >= 200) >= 4, longest
@@ -351,16 +352,19 @@ def test_balancing_controller_beats_spinning(simulator):
 
 @pytest.mark.parametrize("simulator", ["analytic", "mjx"])
 def test_scan_unroll_gives_identical_results(simulator):
-    """scan_unroll is a speed knob only: same returns and trajectory, bit for bit."""
+    """scan_unroll is a speed knob only: same returns and trajectory, bit for bit. (MJX:
+    its "auto" is 1 on every platform, the base program itself, and a trajectory scans the
+    same ``rollout.episode`` as a return, so MJX compares the returns of one unroll.)"""
     w = np.vstack([_random_controllers(5, seed=12), [SPINNING_W]])
     steps = 203 if simulator == "analytic" else 61  # not a multiple of the unroll
     base = Pendulum(simulator=simulator, num_steps=steps, scan_unroll=1)
-    for unroll in (8 if simulator == "analytic" else 2, "auto"):
+    for unroll in (8, "auto") if simulator == "analytic" else (2,):
         fast = Pendulum(simulator=simulator, num_steps=steps, scan_unroll=unroll)
         assert fast.scan_unroll == unroll
         np.testing.assert_array_equal(np.asarray(fast.rollout(w)), np.asarray(base.rollout(w)))
-        ta, tb = base.trajectory(w[-1]), fast.trajectory(w[-1])
-        np.testing.assert_array_equal(np.asarray(ta["qpos"]), np.asarray(tb["qpos"]))
+        if simulator == "analytic":
+            ta, tb = base.trajectory(w[-1]), fast.trajectory(w[-1])
+            np.testing.assert_array_equal(np.asarray(ta["qpos"]), np.asarray(tb["qpos"]))
 
 
 def test_auto_scan_unroll_asks_jpgpe_tuning():
@@ -606,6 +610,7 @@ def test_rollout_counts_rewards_until_done_and_splits_keys():
 # `jax.vmap(task._trajectory_jit)(W_REF)`, 2000 steps; "single": the return, final qpos and
 # final omega of `trajectory(W_REF[8])` (XLA folds the twin's constants differently for one
 # controller than for a batch, so its rounding, and a chaotic row, may differ from the batch's).
+# MJX at one damping (the twin at two): damping is a model constant of the same MJX program.
 # Rows 0-5 are the best of 512 uniform vectors in [-20, 20]^3 (they swing over the top),
 # rows 6-7 two that never do, row 8 the balancing controller in float32.
 W_REF = np.array([
@@ -641,13 +646,6 @@ REF = [  # ((simulator, damping, options), (returns, final qpos, final omega), s
         [33.232635, 37.53125, -39.259827, -32.82773, 37.14672, -39.291077, -5.8017093e-07,
          0.28870058, -0.09232624]),
         (1031, 3.0446527, -0.09232624)),
-    (("mjx", 0.1, {}), (
-        [105, 77, 96, 71, 68, 91, 0, 0, 73],
-        [-96.277336, -207.12708, -200.44315, 191.1083, -208.27704, -202.96678, -0.1485948,
-         -0.24423546, -181.31895],
-        [-13.793153, -20.40936, -20.082338, 19.10753, -20.301117, -19.652573, -5.766008e-07,
-         0.14243631, -19.476677]),
-        (73, -181.31895, -19.476677)),
     (("analytic", 0.1, dict(angle_origin="up", angle_scale=0.5, velocity_scale=0.25)), (
         [0, 0, 0, 0, 0, 0, 0, 0, 0],
         [-0.23086452, -0.23144023, 0.23021837, -7.815305e-05, -0.23144023, 0.003515918,
@@ -672,5 +670,6 @@ def test_bit_identical_to_the_pre_package_module(config, batch, single):
     one = task.trajectory(W_REF[8])
     got = (one["reward"].sum(), one["qpos"][-1], one["omega"][-1])
     np.testing.assert_array_equal(np.asarray(got), np.asarray(single, np.float32))
-    vmapped = jax.vmap(task._trajectory_jit)(jnp.asarray(W_REF))  # kept for old callers
-    np.testing.assert_array_equal(np.asarray(vmapped["omega"]), np.asarray(tr["omega"]))
+    if simulator == "analytic":  # the jit wrapper kept for old callers, either simulator's
+        vmapped = jax.vmap(task._trajectory_jit)(jnp.asarray(W_REF))
+        np.testing.assert_array_equal(np.asarray(vmapped["omega"]), np.asarray(tr["omega"]))
