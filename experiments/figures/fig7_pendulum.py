@@ -1,5 +1,19 @@
 """Fig. 7: SyS-MPGPE vs PGPE on the under-powered pendulum swing-up (paper Sec. III-B).
 
+The pendulum is ``--model``'s, a variant of the registered Fig. 7 map
+(docs/research/fig7_map.md, defined in ``experiments.paper.PENDULUM_MODELS``):
+
+* ``pybrain`` (default): the original author's PyBrain pendulum -- box pole, Coulomb friction
+  0.05 N m, inputs a/pi and omega/20, motor 0.253 N m, 1001 steps. The map reproduced the
+  paper's contrast on it (the one variant of 32): final centres balancing SyS-MPGPE K = 10
+  26/30, K = 5 21/30, PGPE 0/30.
+* ``ours``: the project's pole (1 kg point mass at 1 m, viscous damping 0.01, raw inputs,
+  2000 steps), where every method balances 0/30.
+
+SyS-MPGPE has K = 10 components per parameter (``paper.NUM_COMPONENTS``, as in every
+figure). The paper gives no K for the pendulum; K = 10 is also the map's best setting on
+the PyBrain model (26/30 against K = 5's 21/30, the only other K where the contrast held).
+
 Two protocols, 10 runs per algorithm each; the two algorithms of a protocol run side by
 side in one ``jpgpe.optimize_together`` call (each gets the result ``optimize`` gives it):
 
@@ -9,20 +23,22 @@ side in one ``jpgpe.optimize_together`` call (each gets the result ``optimize`` 
   is the mean over pairs), ``--big-evaluations`` per run.
 
 A run *balances* when its return is at least ``experiments.paper.BALANCE_FRACTION`` x T (a
-quarter of the episode, 500 of 2000 steps in the zone). Why a quarter: pure spinning visits
-the zone only briefly on each turn and scores far less, while the best swing-up-and-balance
-controllers a linear policy can reach score well above it
+quarter of the episode, e.g. 500 of 2000 steps in the zone). Why a quarter: pure spinning
+visits the zone only briefly on each turn and scores far less, while the best
+swing-up-and-balance controllers a linear policy can reach score well above it
 (docs/research/pendulum.md). The final search centre of every run is also classified
 by simulating it: ``balancing`` (return >= the threshold), ``spinning`` (>= 2 full turns),
 or ``other``.
 
 The task is simulated with the analytic twin by default (``--simulator mjx`` for MuJoCo
-MJX: the same dynamics, much slower on a CPU).
+MJX: the same dynamics, much slower on a CPU). ``--steps``, ``--torque-ratio``,
+``--damping`` and ``--velocity-scale`` change the model's own values.
 
 Writes to --out: ``<protocol>_<algorithm>.{npz,csv,json}``, ``fig7_<protocol>.png``,
-``summary.json`` and ``manifest.json``.
+``summary.json`` and ``manifest.json`` (the model in ``meta.task.model``).
 
-    python -m experiments.figures.fig7_pendulum                # full size
+    python -m experiments.figures.fig7_pendulum                # full size, PyBrain model
+    python -m experiments.figures.fig7_pendulum --model ours   # full size, our pole
     python -m experiments.figures.fig7_pendulum --quick        # seconds
 """
 from __future__ import annotations
@@ -34,7 +50,7 @@ import numpy as np
 from jpgpe import presets
 
 from experiments import paper
-from experiments.lib import cli, plots, records, runs, tables
+from experiments.lib import cli, pendulum_model, plots, records, runs, tables
 
 EXPERIMENT = "fig7_pendulum"
 FIGURE = paper.FIGURES["fig7"]
@@ -51,16 +67,12 @@ def build_parser():
     p.add_argument("--big-evaluations", type=cli.positive_int, default=None,
                    help=f"evaluations per run of the 'big' protocol "
                         f"(default {o['big_evaluations']:g})")
-    p.add_argument("--simulator", choices=("analytic", "mjx"), default="analytic")
-    p.add_argument("--steps", type=cli.positive_int, default=None,
-                   help=f"episode length (default {o['steps']})")
+    pendulum_model.add_options(p)
     p.add_argument("--protocols", default=",".join(PROTOCOLS),
                    help=f"comma list: {','.join(PROTOCOLS)}")
-    # task variants for the exploration in docs/research/pendulum.md (defaults: the
-    # fixed task)
+    # task variants for the exploration in docs/research/pendulum.md (defaults: the model's)
     p.add_argument("--torque-ratio", type=cli.positive_float, default=None)
-    p.add_argument("--damping", type=float, default=None)
-    p.add_argument("--velocity-scale", type=cli.positive_float, default=1.0)
+    p.add_argument("--velocity-scale", type=cli.positive_float, default=None)
     p.add_argument("--big-lr-scale", type=cli.positive_float, default=1.0,
                    help="multiply all three learning rates of the 'big' protocol (1)")
     return p
@@ -137,17 +149,11 @@ def table_row(proto, name, pairs, s) -> dict:
 def make_task(args):
     """The pendulum of the command line, and the metadata record describing it."""
     import mujoco
-    from jpgpe.tasks.pendulum import DEFAULT_DAMPING, DEFAULT_TORQUE_RATIO, Pendulum
 
-    task = Pendulum(simulator=args.simulator, num_steps=args.steps,
-                    torque_ratio=args.torque_ratio or DEFAULT_TORQUE_RATIO,
-                    damping=DEFAULT_DAMPING if args.damping is None else args.damping,
-                    velocity_scale=args.velocity_scale)
+    task = pendulum_model.task(args, torque_ratio=args.torque_ratio,
+                               velocity_scale=args.velocity_scale)
     meta = records.metadata(args, mujoco=mujoco.__version__,
-                            task={"torque_ratio": task.torque_ratio, "damping": task.damping,
-                                  "num_steps": task.num_steps, "dt": task.dt,
-                                  "simulator": task.simulator, "dtype": task.dtype.name,
-                                  "velocity_scale": task.velocity_scale},
+                            task=pendulum_model.record(args, task),
                             balance_threshold=paper.BALANCE_FRACTION * task.num_steps)
     return task, meta
 
@@ -177,7 +183,8 @@ def main(argv=None):
             args.out / f"fig7_{proto}.png",
             {presets.label(k): v for k, v in results.items()},
             keys=("center_reward", "best_so_far", "mean_reward"),
-            title=f"pendulum, {pairs} pair(s)/update", ylabel="return (steps in zone)",
+            title=f"pendulum ({args.model} model), {pairs} pair(s)/update",
+            ylabel="return (steps in zone)",
             hline=paper.BALANCE_FRACTION * task.num_steps, hline_label="balancing threshold")
         rows += [table_row(proto, name, pairs, s) for name, s in summaries.items()]
     tables.print_table(rows, title="Fig. 7: balancing vs spinning")

@@ -1,15 +1,27 @@
-"""Fig. 8: the pendulum's return over a 2-D slice (angle weight x bias weight, w_omega = 25).
+"""Fig. 8: the pendulum's return over a 2-D slice (angle weight x bias weight, fixed w_omega).
+
+The pendulum is ``--model``'s (see ``experiments.figures.fig7_pendulum``): by default the
+author's PyBrain pendulum, where the registered Fig. 7 map reproduced the paper's contrast.
+The slice goes through the balancing optimum found there: w_omega = 35.46, the median
+velocity weight of the map's 26 balancing SyS-MPGPE K = 10 final centres on that model
+(``experiments.paper.FIG8_OMEGA_WEIGHTS``; at the registered w_omega = 25 no cell of that
+model balances). ``--model ours`` draws our pole's registered slice at w_omega = 25.
 
 One batched rollout of a dense grid (``--grid`` x ``--grid`` controllers). The image shows
 the sharp, sparse balancing optima (return >= a quarter of the episode, circled) and the
 broad spinning plateau with its smooth gradients (right panel: colour scale clipped to the
 spinning range). By the bias mirror symmetry the picture is symmetric about bias = 0.
 
-Writes to --out: ``slice.npz`` (the returns and the axes), ``summary.json``,
-``manifest.json`` and ``fig8.png``.
+Writes to --out: ``slice.npz`` (the returns and the axes), ``summary.json`` (the model in
+``model``), ``manifest.json`` and ``fig8.png``.
 
-    python -m experiments.figures.fig8_pendulum_slice                 # 256 x 256, MJX
-    python -m experiments.figures.fig8_pendulum_slice --simulator analytic --grid 600
+The analytic twin simulates it by default, as in the map (``--simulator mjx`` for MuJoCo
+MJX: on a CPU about 20 min for the PyBrain model's 256 x 256 grid, whose Coulomb friction
+needs MuJoCo's constraint solver; seconds for the twin).
+
+    python -m experiments.figures.fig8_pendulum_slice                 # 256 x 256
+    python -m experiments.figures.fig8_pendulum_slice --model ours    # our pole, w_omega 25
+    python -m experiments.figures.fig8_pendulum_slice --simulator mjx --grid 600
     python -m experiments.figures.fig8_pendulum_slice --quick
 """
 from __future__ import annotations
@@ -19,7 +31,7 @@ import time
 import numpy as np
 
 from experiments import paper
-from experiments.lib import cli, plots, records, tables
+from experiments.lib import cli, pendulum_model, plots, records, tables
 
 EXPERIMENT = "fig8_pendulum_slice"
 FIGURE = paper.FIGURES["fig8"]
@@ -30,15 +42,12 @@ def build_parser():
     p = cli.figure_parser(FIGURE, EXPERIMENT, __doc__, module=__spec__.name)
     p.add_argument("--grid", type=cli.positive_int, default=None,
                    help=f"grid points per axis (default {o['grid']})")
-    p.add_argument("--omega-weight", type=float, default=o["omega_weight"],
-                   help=f"the velocity weight of the slice (default {o['omega_weight']:g})")
+    weights = ", ".join(f"{k} {v:g}" for k, v in paper.FIG8_OMEGA_WEIGHTS.items())
+    p.add_argument("--omega-weight", type=float, default=None,
+                   help=f"the velocity weight of the slice (default: the model's, {weights})")
     p.add_argument("--range", type=cli.positive_float, default=FIGURE.interval[1],
                    help=f"both axes span [-range, range] (default {FIGURE.interval[1]:g})")
-    p.add_argument("--simulator", choices=("analytic", "mjx"), default="mjx")
-    p.add_argument("--steps", type=cli.positive_int, default=None,
-                   help=f"episode length (default {o['steps']})")
-    p.add_argument("--damping", type=float, default=None,
-                   help="joint damping (default: the task's)")
+    pendulum_model.add_options(p)
     p.add_argument("--chunk", type=cli.positive_int, default=65536,
                    help="rollouts per batched call (memory bound; default 65536)")
     return p
@@ -72,7 +81,8 @@ def summarize_slice(args, task, ret, axis, wall) -> dict:
     spin_ret = np.where(bal, -np.inf, ret)
     isp = np.unravel_index(np.argmax(spin_ret), ret.shape)
     return {
-        "grid": n, "omega_weight": args.omega_weight, "range": args.range,
+        "model": args.model, "grid": n, "omega_weight": args.omega_weight,
+        "range": args.range,
         "num_steps": task.num_steps, "simulator": task.simulator, "damping": task.damping,
         "threshold": threshold, "wall_s": wall,
         "rollouts_per_s": n * n / wall, "steps_per_s": n * n * task.num_steps / wall,
@@ -115,8 +125,9 @@ def plot_slice(path, args, task, ret, axis, summary) -> None:
                 label=f"best spinning cell ({spin['return']:g})")
         ax.set_xlabel("angle weight w1")
         ax.set_ylabel("bias weight w0")
-        ax.set_title(f"{title}; w_omega = {args.omega_weight:g}, damping {task.damping:g}, "
-                     f"{task.simulator}", fontsize=10)
+        ax.set_title(f"{args.model} model ({paper.PENDULUM_MODELS[args.model]}), "
+                     f"{task.simulator}\n{title}; w_omega = {args.omega_weight:g}",
+                     fontsize=9)
         ax.legend(loc="lower left", fontsize=7)
     fig.tight_layout()
     plots.save(fig, path)
@@ -127,11 +138,12 @@ def main(argv=None):
     args = cli.parse_args(build_parser(), argv, defaults=dict(FIGURE.options),
                           quick=FIGURE.quick)
     import mujoco
-    from jpgpe.tasks.pendulum import DEFAULT_DAMPING, Pendulum
 
-    task = Pendulum(simulator=args.simulator, num_steps=args.steps,
-                    damping=DEFAULT_DAMPING if args.damping is None else args.damping)
-    meta = records.metadata(args, mujoco=mujoco.__version__)
+    if args.omega_weight is None:
+        args.omega_weight = paper.FIG8_OMEGA_WEIGHTS[args.model]
+    task = pendulum_model.task(args)
+    meta = records.metadata(args, mujoco=mujoco.__version__,
+                            task=pendulum_model.record(args, task))
     ret, axis, wall = returns_on_grid(args, task)
     summary = summarize_slice(args, task, ret, axis, wall)
     np.savez_compressed(args.out / "slice.npz", returns=ret.astype(np.float32),
