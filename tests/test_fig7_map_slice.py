@@ -36,3 +36,19 @@ def test_no_balancing_centre_is_an_error(tmp_path, capsys):
 def test_window_is_twice_the_points_range():
     assert fig7_map_slice.around(np.array([2.0, 4.0]), np.array([0.5, 0.5])) == \
         [1.0, 5.0, -0.5, 1.5]
+
+
+def test_fig8_omega_weight_is_the_maps_balancing_centres_median():
+    """Fig. 8's PyBrain slice (experiments.paper.FIG8_OMEGA_WEIGHTS) is the one this study
+    draws from the committed 30-run map of the PyBrain variant."""
+    from pathlib import Path
+
+    from experiments import paper
+
+    folder = Path(__file__).resolve().parent.parent / "results/fig7_map/cpu_pybrain_r30"
+    if not (folder / "runs.npz").exists():
+        pytest.skip("no committed map of the PyBrain variant")
+    variant = next(v for v in design() if v["name"] == paper.FIG7_PYBRAIN_VARIANT)
+    centres = fig7_map_slice.balancing_centres(folder, "sys_mpgpe_k10", variant)
+    assert len(centres) == 26
+    assert round(float(np.median(centres[:, 2])), 2) == paper.FIG8_OMEGA_WEIGHTS["pybrain"]

@@ -76,7 +76,52 @@ def test_fig7_quick(tmp_path):
     assert big["lr_mu"] == paper.FIG7_RATES["lr_mu"]
     assert big["lr_sigma"] == paper.FIG7_RATES["lr_sigma"]
     assert summary["meta"]["balance_threshold"] == paper.BALANCE_FRACTION * 200
+    _check_pybrain_model(summary["meta"]["task"])
     _check_manifest(tmp_path, "fig7", "fig7_pendulum")
+
+
+def _check_pybrain_model(task):
+    """The author's PyBrain pendulum (the figures' default), as the map defines it."""
+    from jpgpe.tasks.pendulum import physics
+
+    assert (task["model"], task["variant"]) == ("pybrain", paper.FIG7_PYBRAIN_VARIANT)
+    assert (task["pole"], task["coulomb"], task["damping"]) == ("pybrain", 0.05, 0.0)
+    assert task["u_max"] == pytest.approx(physics.PYBRAIN_U_MAX)
+    assert (task["angle_scale"], task["velocity_scale"]) == (1 / np.pi, 1 / 20)
+
+
+def test_figures_7_and_8_default_to_the_pybrain_model():
+    """Without --model both scripts simulate the PyBrain variant of the map, at its 1001
+    steps; Fig. 8's slice goes through that model's balancing optimum."""
+    from jpgpe.tasks.pendulum import pybrain_pendulum
+
+    from experiments.figures import fig7_pendulum, fig8_pendulum_slice
+    from experiments.lib import pendulum_model
+
+    for module in (fig7_pendulum, fig8_pendulum_slice):
+        args = module.build_parser().parse_args([])
+        assert args.model == "pybrain" and args.simulator == "analytic"
+        assert pendulum_model.task(args) == pybrain_pendulum(simulator="analytic")
+    assert paper.pendulum_variant("pybrain")["name"] == paper.FIG7_PYBRAIN_VARIANT
+    assert paper.FIG8_OMEGA_WEIGHTS["pybrain"] != paper.FIG8_OMEGA_WEIGHT
+
+
+def test_fig7_and_fig8_run_our_pole(tmp_path):
+    """``--model ours``: the project's pole (0.01 viscous damping, raw inputs), Fig. 8 at
+    the registered w_omega = 25."""
+    from jpgpe.tasks.pendulum import Pendulum
+
+    _run("experiments.figures.fig7_pendulum", tmp_path / "7", "--model", "ours",
+         "--protocols", "paper", "--runs", "2")
+    task = json.loads((tmp_path / "7" / "summary.json").read_text())["meta"]["task"]
+    assert (task["model"], task["variant"]) == ("ours", paper.FIG7_CURRENT_VARIANT)
+    ours = Pendulum(simulator="analytic", num_steps=200)
+    assert (task["pole"], task["damping"], task["coulomb"], task["u_max"]) == (
+        "point", ours.damping, 0.0, ours.u_max)
+    assert (task["angle_scale"], task["velocity_scale"]) == (1.0, 1.0)
+    _run("experiments.figures.fig8_pendulum_slice", tmp_path / "8", "--model", "ours")
+    s = json.loads((tmp_path / "8" / "summary.json").read_text())
+    assert s["model"] == "ours" and s["omega_weight"] == 25.0 and s["damping"] == 0.01
 
 
 def test_fig8_quick(tmp_path):
@@ -89,7 +134,10 @@ def test_fig8_quick(tmp_path):
         assert r.shape == (n, n) and np.all(np.isfinite(r))
         assert np.all((r >= 0) & (r <= s["num_steps"]))
         assert float(r.max()) == s["max_return"]
-        assert z["angle_weight"].shape == (n,) and float(z["omega_weight"]) == 25.0
+        assert z["angle_weight"].shape == (n,)
+        assert float(z["omega_weight"]) == np.float32(paper.FIG8_OMEGA_WEIGHTS["pybrain"])
+    assert s["model"] == "pybrain"
+    _check_pybrain_model(s["meta"]["task"])
     _png(tmp_path / "fig8.png")
     _check_manifest(tmp_path, "fig8", "fig8_pendulum_slice")
 

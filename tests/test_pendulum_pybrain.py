@@ -37,6 +37,21 @@ def test_pybrain_constants_and_mjcf():
     assert "constraint=\"disable\"" in pend.Pendulum().mjcf
 
 
+def test_the_maps_pybrain_variant_is_the_librarys_pybrain_pendulum():
+    """One definition: the map's PyBrain variant (experiments.paper), the Fig. 7/8 default
+    model and jpgpe's pybrain_pendulum() are the same pendulum."""
+    from experiments import paper
+    from experiments.studies import fig7_design
+
+    v = paper.pendulum_variant("pybrain")
+    assert fig7_design.select("pybrain") == [v]
+    assert (v["pole"], v["u_max"], v["coulomb"], v["damping"], v["scaling"], v["num_steps"]) == (
+        "pybrain", physics.PYBRAIN_U_MAX, physics.PYBRAIN_COULOMB, 0.0, "pybrain",
+        physics.PYBRAIN_NUM_STEPS)
+    assert paper.pendulum_task(paper.DEFAULT_PENDULUM_MODEL) == pybrain_pendulum()
+    assert paper.pendulum_task("ours") == pend.Pendulum()
+
+
 def test_coulomb_closed_form_sticks_and_slips():
     inv, dt, f = 2.0, 0.01, 0.05
     stick = simulators.coulomb_friction(jnp.array([0.0009, -0.001]), f, dt, inv)
