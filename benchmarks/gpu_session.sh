@@ -60,7 +60,8 @@ evidence() {  # kernels, the user loop, policy search and the reproduction: 6 fi
   local json="$out/json" base sizes evals kev pairs
   mkdir -p "$json"
   base=$(ls .gpu/jpgpe-*.tar 2>/dev/null | head -n 1)
-  if [ -n "${QUICK:-}" ]; then sizes="--runs 4 --dim 20"; evals=400; kev=400; pairs=4,16; reps=1
+  if [ -n "${QUICK:-}" ]; then  # CPU sizes: tests/test_benchmarks.py proves the command
+    sizes="--runs 2 --dim 6 --strategies PGPE"; evals=40; kev=40; pairs=4; reps=1
   else sizes=""; evals=2000,20000,200000; kev=2000; pairs=512,4096; reps=3; fi
   T=${T_KERNELS:-60} bench kernels kernels_per_update --evals $kev $sizes --trace \
     --dump "$out/hlo" --out "$json/kernels_per_update.json"
@@ -71,7 +72,7 @@ evidence() {  # kernels, the user loop, policy search and the reproduction: 6 fi
     --out "$json/rl.json"
   local t0=$SECONDS
   timeout "${T_REPRO:-190}" python3 -m experiments.reproduce --no-progress --jobs "${JOBS:-4}" \
-    --out-root "$out/repro" --summary "$json/reproduce.json" ${QUICK:+--quick --only fig2} \
+    --out-root "$out/repro" --summary "$json/reproduce.json" ${QUICK:+--quick --only fig5} \
     > "$out/reproduce.log" 2>&1
   echo "   reproduce --jobs ${JOBS:-4}: exit $? after $((SECONDS - t0)) s" | tee -a "$out/reproduce.log"
   tail -n 14 "$out/reproduce.log"

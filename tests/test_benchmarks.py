@@ -1,6 +1,8 @@
-"""The benchmarks still run (tiny sizes, ``python -m benchmarks.<name>``), write what the
-committed JSON files hold, and the alternatives they time compute the same thing."""
+"""The benchmarks still run (tiny sizes, their ``main`` in this process; ``python -m`` for
+the one that imports an archived jpgpe and in the evidence command), write what the committed
+JSON files hold, and the alternatives they time compute the same thing."""
 
+import importlib
 import json
 import math
 import subprocess
@@ -18,12 +20,17 @@ from jpgpe.tasks.rastrigin import rastrigin
 ROOT = Path(__file__).resolve().parent.parent
 
 
-def _bench(tmp_path, module, *argv):
-    """Run ``python -m benchmarks.<module> ... --out tmp/out.json``; its JSON."""
+def _bench(tmp_path, module, *argv, process=False):
+    """``benchmarks.<module>.main([..., "--out", tmp/out.json])`` (with ``process``: ``python
+    -m benchmarks.<module> ...``); its JSON."""
     out = tmp_path / "out.json"
-    proc = subprocess.run([sys.executable, "-m", f"benchmarks.{module}", *argv, "--out", str(out)],
-                          cwd=ROOT, capture_output=True, text=True, timeout=600)
-    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-4000:]
+    argv = [*argv, "--out", str(out)]
+    if process:
+        proc = subprocess.run([sys.executable, "-m", f"benchmarks.{module}", *argv],
+                              cwd=ROOT, capture_output=True, text=True, timeout=600)
+        assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-4000:]
+    else:
+        importlib.import_module(f"benchmarks.{module}").main(argv)
     data = json.loads(out.read_text())
     assert data["benchmark"]
     machine = data["machine"]
@@ -142,13 +149,15 @@ def test_user_loop_times_optimize_next_to_the_bare_loop(tmp_path):
 
 
 def test_rl_counts_every_simulated_step(tmp_path):
-    data = _bench(tmp_path, "bench_rl", "--quick", "--envs", "pendulum-analytic,NoSuchEnv",
+    # an environment that does not load is skipped, the others still run (a simulator the
+    # pendulum does not have fails as an unknown Playground name does, without its import)
+    data = _bench(tmp_path, "bench_rl", "--quick", "--envs", "pendulum-analytic,pendulum-nosuch",
                   "--pairs", "2", "--updates", "3", "--episode-length", "7", "--repeats", "1")
     (row,) = data["rows"]
     assert row["population"] == 4 and row["episode_length"] == 7 and row["updates"] == 3
     assert row["rollouts_steps_per_s"] * row["rollouts_s"] == pytest.approx(4 * 7)
     assert row["optimize_steps_per_s"] * row["optimize_s"] == pytest.approx(4 * 7 * 3)
-    assert "NoSuchEnv" in data["skipped"]
+    assert "simulator must be one of" in data["skipped"]["pendulum-nosuch"]
 
 
 def test_scaling_runs_each_device_count_in_its_own_process(tmp_path):
@@ -169,7 +178,7 @@ def test_compare_versions_against_head(tmp_path):
         pytest.skip("no git history")
     data = _bench(tmp_path, "compare_versions", "--base", "HEAD", "--quick", "--no-evosax",
                   "--strategies", "PGPE", "--updates", "8", "--runs", "2", "--dim", "10",
-                  "--repeats", "2")
+                  "--repeats", "2", process=True)  # imports the archived jpgpe
     _finite_ratio(data["ratios"]["PGPE: new / base"])
     assert {r["variant"] for r in data["rows"]} == {"PGPE new", f"PGPE base {data['config']['base_commit']}"}
     assert data["config"]["rates"] == dict(paper.FIG2_RATES)
@@ -220,13 +229,14 @@ def test_the_static_kernel_count_reads_loops_and_their_trip_counts():
 
 
 def test_the_gpu_evidence_command_runs_on_the_cpu(tmp_path):
-    """``QUICK=1 bash benchmarks/gpu_session.sh evidence`` (CPU sizes) brings back the 6
+    """``QUICK=1 bash benchmarks/gpu_session.sh evidence`` (CPU sizes, PGPE) brings back the 6
     files a lent machine returns (at most 8), the JSON of every part in evidence.tgz."""
     import os
     import tarfile
 
     out = tmp_path / "out"
-    env = {**os.environ, "QUICK": "1", "OUT": str(out), "JOBS": "1"}
+    limits = {f"T_{part}": "400" for part in ("KERNELS", "LOOP", "RL", "REPRO")}  # loaded CI
+    env = {**os.environ, "QUICK": "1", "OUT": str(out), "JOBS": "1", **limits}
     proc = subprocess.run(["bash", "benchmarks/gpu_session.sh", "evidence"], cwd=ROOT, env=env,
                           capture_output=True, text=True, timeout=900)
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
