@@ -5,9 +5,11 @@ Modules are discovered by walking experiments/: a module with a ``main`` functio
 ``_*.py`` helpers are not). Commands built on the shared parser
 (``experiments.lib.cli.make_parser``/``figure_parser``, directly or through
 ``experiments.figures._rastrigin_es``) must list --quick, --seed and --out. The --help
-calls run in parallel subprocesses from the repository root, the working directory every
-command assumes.
+calls (and two bad command lines) run as ``python -m`` runs them (``runpy`` as ``__main__``,
+``sys.argv`` set) in one fresh interpreter started from the repository root, the working
+directory every command assumes: JAX is imported once, not once per command.
 """
+import json
 import re
 import subprocess
 import sys
@@ -38,17 +40,51 @@ def _uses_shared_parser(module: str) -> bool:
     return bool(re.search(r"cli\.(make_parser|figure_parser)\(|_rastrigin_es\.run\(", text))
 
 
+#: run in a fresh interpreter: each (module, argv) as ``python -m module *argv`` would, its
+#: exit code, stdout and stderr as JSON
+RUN_AS_MAIN = """
+import contextlib, io, json, runpy, sys, traceback, warnings
+warnings.filterwarnings("ignore", "'.*' found in sys.modules", RuntimeWarning)
+out = []
+for module, argv in json.loads(sys.argv[1]):
+    stdout, stderr, code = io.StringIO(), io.StringIO(), 0
+    sys.argv = [module, *argv]
+    with contextlib.redirect_stdout(stdout), contextlib.redirect_stderr(stderr):
+        try:
+            runpy.run_module(module, run_name="__main__", alter_sys=True)
+        except SystemExit as exit:
+            code = exit.code if isinstance(exit.code, int) else (exit.code is not None)
+        except BaseException:
+            traceback.print_exc()
+            code = 1
+    out.append([code, stdout.getvalue(), stderr.getvalue()])
+print("RESULT " + json.dumps(out))
+"""
+
+#: bad command lines, each with its expected exit code 2 and message
+BAD = {
+    ("experiments.sweep", ("--no-such-option",)):
+        "unrecognized arguments: --no-such-option",
+    ("experiments.figures.fig2_rastrigin_max", ("--algorithms", "SyS-MPGPE,CMA")):
+        "argument --algorithms: unknown algorithm 'CMA'; choose from SysMPGPE, PGPE, MPGPE",
+}
+
+
 @pytest.fixture(scope="module")
-def helps():
-    """``--help`` output of every command, all subprocesses at once."""
-    procs = {m: subprocess.Popen([sys.executable, "-m", m, "--help"], cwd=REPO,
-                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-             for m in COMMANDS}
-    out = {}
-    for module, p in procs.items():
-        stdout, stderr = p.communicate(timeout=300)
-        out[module] = (p.returncode, stdout, stderr)
-    return out
+def runs_as_main():
+    """(exit code, stdout, stderr) of every command's ``--help`` and of the BAD lines."""
+    cases = [(m, ("--help",)) for m in COMMANDS] + list(BAD)
+    proc = subprocess.run([sys.executable, "-c", RUN_AS_MAIN, json.dumps(cases)], cwd=REPO,
+                          capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    line = [ln for ln in proc.stdout.splitlines() if ln.startswith("RESULT ")][-1]
+    return dict(zip(cases, map(tuple, json.loads(line[len("RESULT "):]))))
+
+
+@pytest.fixture(scope="module")
+def helps(runs_as_main):
+    """``--help`` output of every command."""
+    return {m: runs_as_main[m, ("--help",)] for m in COMMANDS}
 
 
 def test_commands_found():
@@ -89,19 +125,11 @@ def test_sweep_help_lists_grid_options(helps):
         assert option in stdout, option
 
 
-def test_unknown_option_is_an_error():
-    r = subprocess.run([sys.executable, "-m", "experiments.sweep", "--no-such-option"],
-                       cwd=REPO, capture_output=True, text=True, timeout=120)
-    assert r.returncode == 2 and "unrecognized arguments: --no-such-option" in r.stderr
-
-
-def test_bad_algorithm_names_a_clear_error():
-    r = subprocess.run([sys.executable, "-m", "experiments.figures.fig2_rastrigin_max",
-                        "--algorithms", "SyS-MPGPE,CMA"], cwd=REPO, capture_output=True,
-                       text=True, timeout=120)
-    assert r.returncode == 2
-    assert "argument --algorithms: unknown algorithm 'CMA'; choose from SysMPGPE, PGPE, MPGPE" \
-        in r.stderr
+@pytest.mark.parametrize("case", list(BAD), ids=["unknown_option", "bad_algorithm_name"])
+def test_bad_command_lines_name_a_clear_error(runs_as_main, case):
+    code, _, stderr = runs_as_main[case]
+    assert code == 2 and BAD[case] in stderr, (code, stderr[-2000:])
+    assert "Traceback" not in stderr
 
 
 def test_analyse_creates_no_default_out_folder(tmp_path, monkeypatch):
