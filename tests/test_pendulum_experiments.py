@@ -194,11 +194,12 @@ def test_bench_unroll_auto_is_resolved(tmp_path):
 
 
 def test_damping_sweep_collects_committed_results(tmp_path):
-    if not (ROOT / "results" / "fig7_pendulum" / "summary.json").exists():
-        pytest.skip("no committed Fig. 7 results")
+    if not (ROOT / "results" / "fig7_pendulum_ours" / "summary.json").exists():
+        pytest.skip("no committed Fig. 7 results of our pole")
     _run("experiments.studies.pendulum_damping_sweep", tmp_path)
     s = json.loads((tmp_path / "summary.json").read_text())
     assert {r["algorithm"] for r in s["rows"]} == {"SyS-MPGPE", "PGPE"}
+    assert "fig7_pendulum" not in {r["folder"] for r in s["rows"]}  # the PyBrain model's
     for r in s["rows"]:
         assert 0 <= r["centre balancing"] <= r["runs"] and r["damping"] >= 0
     _png(tmp_path / "sweep.png")

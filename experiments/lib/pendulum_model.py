@@ -32,10 +32,20 @@ def task(args, **extra):
                                **{k: v for k, v in given.items() if v is not None})
 
 
+#: the recorded task fields that rebuild the pendulum (keyword arguments of ``Pendulum``)
+SETTINGS = ("pole", "torque_ratio", "damping", "coulomb", "num_steps", "dt", "angle_scale",
+            "velocity_scale")
+
+
 def record(args, pendulum) -> dict:
     """The metadata record of the model's task ``pendulum``."""
-    fields = ("pole", "u_max", "torque_ratio", "damping", "coulomb", "num_steps", "dt",
-              "simulator", "angle_scale", "velocity_scale")
+    fields = SETTINGS + ("u_max", "simulator")
     return {"model": args.model, "variant": paper.PENDULUM_MODELS[args.model],
             **{name: getattr(pendulum, name) for name in fields},
             "dtype": pendulum.dtype.name}
+
+
+def settings(recorded: dict) -> dict:
+    """The ``Pendulum`` keyword arguments of a :func:`record` (of an older record: those it
+    has, which describe our pole)."""
+    return {name: recorded[name] for name in SETTINGS if name in recorded}

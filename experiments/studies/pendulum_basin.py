@@ -21,7 +21,7 @@ from experiments.lib import cli, records, tables
 from experiments.studies import pendulum_explore
 
 SIGMAS = (1e-9, 1e-6, 1e-4, 1e-3, 1e-2, 3e-2, 0.1, 0.3, 1.0, 3.0)
-# a spinning optimum (SyS-MPGPE's final centre on the base task, results/fig7_pendulum)
+# a spinning optimum (SyS-MPGPE's final centre on the base task, results/fig7_pendulum_ours)
 SPINNING_POINT = (3.0661, -18.2093, 20.2649)
 #: the task variants of pendulum_explore whose optima are probed (its summary names them)
 VARIANTS = {name: pendulum_explore.VARIANTS[name]

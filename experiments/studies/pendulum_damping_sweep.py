@@ -1,7 +1,8 @@
 """Collect the Fig. 7 damping variants into one table and plot: balancing runs vs damping.
 
-Reads ``results/fig7_pendulum`` (damping 0.01) and ``results/fig7_pendulum_damping*``
-(made with ``python -m experiments.figures.fig7_pendulum --protocols paper --damping B``),
+Reads our pole's Fig. 7 folders: ``results/fig7_pendulum_ours`` (damping 0.01) and
+``results/fig7_pendulum_damping*`` (made with ``python -m experiments.figures.fig7_pendulum
+--model ours --protocols paper --damping B``); folders of another model are skipped;
 protocol ``paper`` (one pair per update), and writes ``summary.json`` and ``sweep.png``.
 
     python -m experiments.studies.pendulum_damping_sweep
@@ -26,7 +27,10 @@ def collect(results: Path) -> list[dict]:
         top = folder / "summary.json"
         if not top.exists():
             continue
-        damping = json.loads(top.read_text())["meta"]["task"]["damping"]
+        task = json.loads(top.read_text())["meta"]["task"]
+        if task.get("model", "ours") != "ours":  # our pole only (older folders: no model)
+            continue
+        damping = task["damping"]
         for name in ALGORITHMS:
             f = folder / f"paper_{presets.slug(name)}.json"
             if not f.exists():

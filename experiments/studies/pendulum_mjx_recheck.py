@@ -15,13 +15,15 @@ import numpy as np
 
 from jpgpe.tasks.pendulum import Pendulum
 
+from experiments.lib import pendulum_model
+
 
 def recheck(folders) -> None:
     """Print, per Fig. 7 run set, the balancing centres under the twin and under MJX."""
     for d in folders:
         d = Path(d)
         task_kw = json.loads((d / "summary.json").read_text())["meta"]["task"]
-        kw = {k: task_kw[k] for k in ("torque_ratio", "damping", "num_steps", "dt")}
+        kw = pendulum_model.settings(task_kw)
         for f in sorted(d.glob("*_*.json")):
             if f.name == "summary.json":
                 continue

@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from experiments import paper
-from experiments.lib import cli, plots, records, tables
+from experiments.lib import cli, pendulum_model, plots, records, tables
 
 KNOWN_BALANCING = (-1.3669, 15.7276, 10.948)
 KNOWN_SPINNING = (1.0, 0.0, 20.0)
@@ -36,7 +36,7 @@ def _weights_from_fig7(folder: Path):
     if best is None:
         raise SystemExit(f"no final_center_params in {folder}")
     task = json.loads((folder / "summary.json").read_text())["meta"]["task"]
-    task_kw = {k: task[k] for k in ("torque_ratio", "damping", "dt") if k in task}
+    task_kw = {k: v for k, v in pendulum_model.settings(task).items() if k != "num_steps"}
     return (tuple(best[0]), f"best final centre in {folder}/{src} (return {best[1]:g})",
             task_kw)
 
