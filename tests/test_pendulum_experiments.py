@@ -30,9 +30,11 @@ def _png(path):
     assert path.stat().st_size > 5000
 
 
-def _check_manifest(out, figure, experiment):
+def _check_manifest(out, figure, experiment, model="pybrain"):
     m = json.loads((out / "manifest.json").read_text())
     assert (m["figure"], m["experiment"], m["seed"]) == (figure, experiment, 3)
+    if experiment in ("fig7_pendulum", "fig8_pendulum_slice"):
+        assert m["model"] == model
     assert m["command"].startswith(f"python -m experiments.figures.{experiment} --quick")
     files = {f["name"]: f["bytes"] for f in m["files"]}
     assert files == {p.name: p.stat().st_size for p in out.iterdir()
@@ -122,6 +124,7 @@ def test_fig7_and_fig8_run_our_pole(tmp_path):
     _run("experiments.figures.fig8_pendulum_slice", tmp_path / "8", "--model", "ours")
     s = json.loads((tmp_path / "8" / "summary.json").read_text())
     assert s["model"] == "ours" and s["omega_weight"] == 25.0 and s["damping"] == 0.01
+    _check_manifest(tmp_path / "8", "fig8", "fig8_pendulum_slice", model="ours")
 
 
 def test_fig8_quick(tmp_path):

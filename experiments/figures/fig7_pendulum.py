@@ -191,7 +191,8 @@ def main(argv=None):
     records.write_json(args.out / "summary.json",
                        {"rows": rows, "protocols": all_summaries, "meta": meta,
                         "total_wall_s": time.perf_counter() - t0})
-    records.write_manifest(args.out, meta, figure=FIGURE.name, experiment=EXPERIMENT)
+    records.write_manifest(args.out, meta, figure=FIGURE.name, experiment=EXPERIMENT,
+                           model=args.model)
     return {"experiment": EXPERIMENT, "rows": rows, "out": str(args.out)}
 
 

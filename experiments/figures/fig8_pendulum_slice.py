@@ -151,7 +151,8 @@ def main(argv=None):
                         omega_weight=np.float32(args.omega_weight))
     records.write_json(args.out / "summary.json", {**summary, "meta": meta})
     plot_slice(args.out / "fig8.png", args, task, ret, axis, summary)
-    records.write_manifest(args.out, meta, figure=FIGURE.name, experiment=EXPERIMENT)
+    records.write_manifest(args.out, meta, figure=FIGURE.name, experiment=EXPERIMENT,
+                           model=args.model)
     tables.print_table([{k: v for k, v in summary.items() if not isinstance(v, dict)}],
                        title="Fig. 8 slice")
     return {"experiment": EXPERIMENT, "rows": [summary], "out": str(args.out)}

@@ -31,16 +31,18 @@ def list_files(folder: Path | str, *, exclude: Sequence[str] = ()) -> list[dict[
 
 
 def write_manifest(out_dir: Path | str, meta: Mapping[str, Any], *, figure: str,
-                   experiment: str) -> Path:
+                   experiment: str, model: str | None = None) -> Path:
     """Write ``<out_dir>/manifest.json``: what made the folder, and the files it holds.
 
-    Fields: figure, experiment, command, seed, git_commit, jpgpe_source_sha1, versions,
-    machine, date_utc (all from ``meta``, a :func:`metadata` record), wall_s (``meta``'s own
-    ``wall_s`` if it has one, e.g. a folder analysed again later, else the seconds since
-    ``meta`` was made) and files (name and size of every other file in the folder).
+    Fields: figure, experiment, model (where given: the pendulum model of Figs. 7/8),
+    command, seed, git_commit, jpgpe_source_sha1, versions, machine, date_utc (all from
+    ``meta``, a :func:`metadata` record), wall_s (``meta``'s own ``wall_s`` if it has one,
+    e.g. a folder analysed again later, else the seconds since ``meta`` was made) and files
+    (name and size of every other file in the folder).
     """
     out_dir = Path(out_dir)
     manifest = {"figure": figure, "experiment": experiment,
+                **({} if model is None else {"model": model}),
                 **{k: meta.get(k) for k in ("command", "seed", "git_commit",
                                             "jpgpe_source_sha1", "versions", "machine",
                                             "date_utc")},
