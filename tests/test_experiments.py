@@ -132,7 +132,8 @@ def test_fig3_fig4_quick(tmp_path, module, fig, maximize):
     mod = importlib.import_module(f"experiments.figures.{module}")
     out = tmp_path / fig
     compare = maximize and HAVE_EVOSAX  # the optional evosax curves, where installed
-    res = mod.main(["--quick", "--no-progress", "--out", str(out), "--runs", "3",
+    # final runs as many as the search's: the chosen ES's final runs reuse its programs
+    res = mod.main(["--quick", "--no-progress", "--out", str(out), "--runs", "2",
                     "--evaluations", "3000", "--dims", "8", "--search-runs", "2",
                     "--es-populations", "6:36,15:100", "--es-recombination", "none"]
                    + (["--compare", "--compare-population", "20"] if compare else []))
@@ -143,7 +144,7 @@ def test_fig3_fig4_quick(tmp_path, module, fig, maximize):
     assert chosen["final_best_mean"] == (max(vals) if maximize else min(vals))
     assert res["es_choice"].startswith(f"({chosen['mu']},{chosen['lambda']})")
     for name in ("sys_mpgpe", "pgpe", "es"):
-        c, s = _check_run(out, name, 3)
+        c, s = _check_run(out, name, 2)
         assert _monotone(c, maximize)
         assert s["maximize"] is maximize
     for mu, lam in ((6, 36), (15, 100)):
@@ -151,7 +152,7 @@ def test_fig3_fig4_quick(tmp_path, module, fig, maximize):
     if compare:
         assert [r["algorithm"] for r in res["rows"]][-2:] == ["evosax PGPE", "evosax SNES"]
         for name in ("evosax_pgpe", "evosax_snes"):
-            c, _ = _check_run(out, name, 3)
+            c, _ = _check_run(out, name, 2)
             assert _monotone(c) and c["evaluations"][-1] <= 3000
             assert np.all(c["best_so_far"] <= 8 * 40.3533 + 1e-2)
     _check_png(out / f"{fig}.png")
@@ -300,7 +301,9 @@ def test_figures_run_with_python_dash_m():
 
 
 def test_sys_mpgpe_ahead_of_pgpe_when_maximising():
-    """SyS-MPGPE beats PGPE on a 20-D maximisation by more than the runs' noise."""
+    """The paper's qualitative claim (Figs. 2, 4), measured over seeds: SyS-MPGPE beats PGPE
+    on a 20-D maximisation by more than the runs' noise, in its best sample and in its final
+    search centre (gap / standard error about 14 for both)."""
     import jax
     import jpgpe
     from jpgpe.tasks import rastrigin as ras
@@ -312,10 +315,13 @@ def test_sys_mpgpe_ahead_of_pgpe_when_maximising():
         res = jpgpe.optimize(fig.strategy(name, num_params=n), ras.rastrigin,
                              jax.random.PRNGKey(123 + i), num_evaluations=evals,
                              num_runs=runs_, num_log_points=10, progress=False)
-        finals[i] = np.asarray(res.best_so_far[:, -1]) / ras.rastrigin_max(n)
-    gap = finals[0].mean() - finals[1].mean()
-    stderr = np.sqrt(finals[0].var(ddof=1) / runs_ + finals[1].var(ddof=1) / runs_)
-    assert gap > 3 * stderr, (gap, stderr, finals)
+        finals[i] = {curve: np.asarray(getattr(res, curve)[:, -1]) / ras.rastrigin_max(n)
+                     for curve in ("best_so_far", "center_reward")}
+    for curve in ("best_so_far", "center_reward"):
+        a, b = finals[0][curve], finals[1][curve]
+        gap = a.mean() - b.mean()
+        stderr = np.sqrt(a.var(ddof=1) / runs_ + b.var(ddof=1) / runs_)
+        assert gap > 3 * stderr, (curve, gap, stderr, a, b)
 
 
 def test_quick_pendulum_rows_are_labelled_smoke_tests(tmp_path, monkeypatch):
