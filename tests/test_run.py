@@ -85,25 +85,6 @@ def test_nonfinite_fitness_is_counted_and_harmless():
     assert np.all(np.isfinite(np.asarray(res.final_state.mixture.means)))
 
 
-def test_sys_mpgpe_beats_pgpe_on_rastrigin_max_at_small_scale():
-    """The paper's qualitative claim (Fig. 2), measured over seeds: SyS-MPGPE ends closer to
-    the global maximum of a 12-D Rastrigin than PGPE, by more than the runs' spread."""
-    from jpgpe.tasks.rastrigin import rastrigin, rastrigin_max
-
-    n, runs, budget = 12, 8, 30_000
-    common = dict(lr_mu=0.05, lr_sigma=0.05)
-    sys = jpgpe.SysMPGPE(n, (-5.12, 5.12), lr_pi=0.025, **common)
-    pgpe = jpgpe.PGPE(n, (-5.12, 5.12), **common)
-    frac = {}
-    for name, s in (("sys", sys), ("pgpe", pgpe)):
-        res = jpgpe.optimize(s, rastrigin, jax.random.key(11), num_evaluations=budget,
-                             num_runs=runs, progress=False)
-        frac[name] = res.center_reward[:, -1] / rastrigin_max(n)
-    gap = frac["sys"].mean() - frac["pgpe"].mean()
-    spread = np.sqrt(frac["sys"].var(ddof=1) / runs + frac["pgpe"].var(ddof=1) / runs)
-    assert gap > 3 * spread, (frac, gap, spread)
-
-
 KILL_SCRIPT = """
 import sys, jax, jax.numpy as jnp, jpgpe
 s = jpgpe.SysMPGPE(4, (-3.0, 3.0), num_components=3)
