@@ -181,6 +181,34 @@ def fig7_variants() -> list[dict]:
     return out
 
 
+def reversal_band(pole: str, friction: str, reversals: int = 3,
+                  tol: float = 1e-9) -> tuple[float, float]:
+    """The motor torques u_max (N m) at which a full-torque bang-bang pump of ``pole`` with
+    the map's ``friction`` level needs exactly ``reversals`` velocity reversals before the
+    reward zone (:func:`~jpgpe.tasks.pendulum.physics.pumping_reversals`): the band's ends by
+    bisection to ``tol``, outwards from the map's motor towards half and twice it (the Fig. 7
+    map's model analysis, docs/research/fig7_map.md §1)."""
+    p = physics.POLES[pole]
+    damping, coulomb = FIG7_FRICTIONS[friction]
+    motor = FIG7_PYBRAIN_MOTORS[friction] if pole == "pybrain" else FIG7_POINT_MOTOR
+
+    def inside(u):
+        return reversals == physics.pumping_reversals(
+            u, inertia=p.inertia, gravity_torque=p.gravity_torque, damping=damping,
+            coulomb=coulomb)
+
+    def edge(outer):
+        inner = motor
+        if not inside(inner) or inside(outer):
+            raise ValueError(f"no band of {reversals} reversals between {inner} and {outer}")
+        while abs(outer - inner) > tol:
+            mid = (inner + outer) / 2
+            inner, outer = (mid, outer) if inside(mid) else (inner, mid)
+        return inner
+
+    return edge(motor / 2), edge(2 * motor)
+
+
 #: Figs. 7/8's ``--model`` -> the map variant it simulates. The default, ``pybrain``, is the
 #: author's PyBrain pendulum, the one variant of 32 where the map reproduced Fig. 7's
 #: contrast (SyS-MPGPE K = 10 26/30, K = 5 21/30, PGPE 0/30); ``ours`` is the project's
