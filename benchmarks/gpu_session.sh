@@ -167,6 +167,12 @@ case "${1:-}" in
         ${STOP_AFTER:+--stop-after $STOP_AFTER} ${COMPILE_CACHE:+--compile-cache $COMPILE_CACHE}
     fi
     ;;
+  motor_sweep)  # the motor sweep (docs/research/motor_sweep.md), all 25 cells in one loop
+    python3 -m experiments.studies.motor_sweep --loop-cells 25 --step-unroll 32 --no-progress \
+      --max-run-seconds "${SWEEP_SECONDS:-380}" --out "$out/motor_sweep" > "$out/motor_sweep.log" 2>&1
+    echo "   motor_sweep exit $?"; tail -n 20 "$out/motor_sweep.log"
+    tar -czf "$out/motor_sweep.tgz" -C "$out" motor_sweep && rm -rf "$out/motor_sweep"
+    ;;
   *) echo "usage: bash benchmarks/gpu_session.sh evidence|strategies|pendulum|twin_unroll|user_loop|rl|reproduce|map|factorial|scaling|end_to_end" >&2
      exit 2 ;;
 esac
