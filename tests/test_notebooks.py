@@ -4,9 +4,12 @@ Working directory: notebooks/ (Jupyter's default; a notebook that needs the repo
 where ``experiments`` and ``results/`` are, changes to it), with no PYTHONPATH: jpgpe comes
 from ``pip install -e .`` and nothing edits sys.path. Each notebook must run without an error
 and show at least one image (``display_data`` with ``image/png``). The committed notebooks must have their outputs
-stripped. Executed copies are not written back.
+stripped. Executed copies are not written back. The test runs each ``num_evaluations=<number>``
+budget at a tenth (``_smaller``): what it checks is that every cell runs and plots, not the
+numbers, and compilation, not the budget, is then most of a notebook's time.
 """
 import os
+import re
 import sys
 import time
 from pathlib import Path
@@ -38,6 +41,18 @@ def test_committed_without_outputs(path):
                 "(jupyter nbconvert --clear-output --inplace notebooks/*.ipynb)")
 
 
+def _smaller(source: str) -> str:
+    """``source`` with each literal ``num_evaluations=N`` budget at ``N // 10``."""
+    return re.sub(r"\bnum_evaluations=(\d[\d_]*)",
+                  lambda m: f"num_evaluations={int(m.group(1)) // 10}", source)
+
+
+def test_budgets_are_cut_to_a_tenth():
+    assert _smaller("f(x, num_evaluations=20_000, num_runs=10)") == \
+        "f(x, num_evaluations=2000, num_runs=10)"
+    assert _smaller("evaluations=400") == "evaluations=400"
+
+
 def _kernel_env():
     return {"MPLBACKEND": "module://matplotlib_inline.backend_inline",
             "JAX_PLATFORMS": os.environ.get("JAX_PLATFORMS", "cpu")}
@@ -50,6 +65,9 @@ def test_notebook_runs(path, monkeypatch):
     for k, v in _kernel_env().items():
         monkeypatch.setenv(k, v)
     nb = nbformat.read(path, as_version=4)
+    for cell in nb.cells:
+        if cell.cell_type == "code":
+            cell.source = _smaller(cell.source)
     client = nbclient.NotebookClient(
         nb, timeout=TIMEOUT, kernel_name="python3",
         resources={"metadata": {"path": str(NOTEBOOK_DIR)}})
