@@ -1,5 +1,9 @@
 """One contract for every strategy: jit, vmap over runs and hyperparameters, determinism,
-invariants over long random-reward runs, the non-finite policy."""
+invariants over long random-reward runs, the non-finite policy. The contract tests of one
+strategy share its compiled programs (``compiled``)."""
+import functools
+from types import SimpleNamespace
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -14,12 +18,16 @@ N = 6
 
 def _examples():
     """name -> constructor of a small instance, for every example of every registered
-    strategy (jpgpe.register(..., examples=)): adding a strategy adds its contract tests."""
-    out = {}
+    strategy (jpgpe.register(..., examples=)): adding a strategy adds its contract tests.
+    An example equal to an earlier one is the same strategy and is tested once
+    (``PGPE(sampling="baseline")`` is ``MPGPE(num_components=1)``, MPGPE's K1 example)."""
+    out, seen = {}, []
     for name, entry in jpgpe.registered().items():
         for suffix, kwargs in entry.examples.items():
             make = lambda cls=entry.cls, kw=dict(kwargs), **extra: cls(N, (-2.0, 2.0), **kw, **extra)
-            out[f"{name}-{suffix}" if suffix else name] = make
+            if make() not in seen:
+                seen.append(make())
+                out[f"{name}-{suffix}" if suffix else name] = make
     return out
 
 
@@ -95,6 +103,20 @@ def run_updates(strategy, key, num_updates, hyperparams=None, fitness=sphere):
     return jpgpe.loop.bare_loop(strategy, fitness, num_updates)(state, jax.random.fold_in(key, 1))
 
 
+UPDATES = 10  # of the contract tests' runs
+
+
+@functools.lru_cache(maxsize=None)
+def compiled(strategy):
+    """One strategy's jitted verbs and runs of UPDATES updates, ``run(key, hyperparams)``:
+    alone, vmapped over keys (``runs``) and over hyperparameters (``sweep``)."""
+    run = jax.jit(lambda key, hp: run_updates(strategy, key, UPDATES, hp))
+    return SimpleNamespace(init=jax.jit(strategy.init), ask=jax.jit(strategy.ask),
+                           tell=jax.jit(strategy.tell), run=run,
+                           runs=jax.jit(jax.vmap(run, in_axes=(0, None))),
+                           sweep=jax.jit(jax.vmap(run, in_axes=(None, 0))))
+
+
 @pytest.fixture(params=sorted(REGISTRY))
 def name(request):
     return request.param
@@ -107,17 +129,18 @@ def leaves_equal(a, b):
 
 def test_ask_shapes_and_tell_under_jit(name):
     s = REGISTRY[name]()
-    state = jax.jit(s.init)(jax.random.key(0))
-    pop, ask = jax.jit(s.ask)(jax.random.key(1), state)
+    c = compiled(s)
+    state = c.init(jax.random.key(0))
+    pop, ask = c.ask(jax.random.key(1), state)
     assert pop.shape == (s.population_size, N)
-    new = jax.jit(s.tell)(state, ask, sphere(pop))
+    new = c.tell(state, ask, sphere(pop))
     assert jax.tree.structure(new) == jax.tree.structure(state)
     assert s.center(new).shape == (N,)
 
 
 def test_same_seed_same_result_and_seed_matters(name):
     s = REGISTRY[name]()
-    f = jax.jit(lambda k: run_updates(s, k, 50))
+    f = functools.partial(compiled(s).run, hp=s.default_hyperparams())
     a, b, c = f(jax.random.key(3)), f(jax.random.key(3)), f(jax.random.key(4))
     leaves_equal(a, b)
     assert not np.array_equal(np.asarray(s.center(a)), np.asarray(s.center(c)))
@@ -125,11 +148,11 @@ def test_same_seed_same_result_and_seed_matters(name):
 
 def test_vmapped_runs_equal_runs_one_by_one(name):
     s = REGISTRY[name]()
+    c, hp = compiled(s), s.default_hyperparams()
     keys = jax.random.split(jax.random.key(5), 3)
-    f = jax.jit(lambda k: run_updates(s, k, 10))
-    batched = jax.vmap(f)(keys)
+    batched = c.runs(keys, hp)
     for i, k in enumerate(keys):
-        single = f(k)
+        single = c.run(k, hp)
         for x, y in zip(jax.tree.leaves(batched), jax.tree.leaves(single)):
             np.testing.assert_allclose(np.asarray(x)[i], np.asarray(y), rtol=1e-5, atol=1e-6)
 
@@ -141,11 +164,10 @@ def test_vmap_over_learning_rates_is_one_sweep(name):
     values = jnp.array([0.05, 0.1, 0.4])
     hp = s.default_hyperparams()
     hps = hp._replace(**{field: values}, **{f: jnp.full(3, v) for f, v in hp._asdict().items() if f != field})
-    key = jax.random.key(6)
-    one_run = jax.jit(lambda h: run_updates(s, key, 20, h))
-    swept = jax.jit(jax.vmap(lambda h: run_updates(s, key, 20, h)))(hps)
+    key, c = jax.random.key(6), compiled(s)
+    swept = c.sweep(key, hps)
     for i, v in enumerate(values):
-        single = one_run(hp._replace(**{field: float(v)}))
+        single = c.run(key, hp._replace(**{field: float(v)}))
         np.testing.assert_allclose(np.asarray(s.center(jax.tree.map(lambda x: x[i], swept))),
                                    np.asarray(s.center(single)), rtol=1e-5, atol=1e-6)
     centers = np.asarray(jax.vmap(s.center)(swept))
@@ -210,15 +232,16 @@ def test_mpgpe_update_is_eq17_with_exact_responsibilities():
 @pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
 def test_nonfinite_rewards_count_as_worst_of_batch(name, bad):
     s = REGISTRY[name]()
-    state = run_updates(s, jax.random.key(0), 3)
-    pop, ask = s.ask(jax.random.key(1), state)
+    c = compiled(s)
+    state = c.run(jax.random.key(0), s.default_hyperparams())
+    pop, ask = c.ask(jax.random.key(1), state)
     r = np.asarray(sphere(pop))
     dirty = r.copy()
     dirty[1] = bad
     clean = r.copy()
     clean[1] = np.delete(r, 1).min()
-    a = s.tell(state, ask, jnp.asarray(dirty))
-    b = s.tell(state, ask, jnp.asarray(clean))
+    a = c.tell(state, ask, jnp.asarray(dirty))
+    b = c.tell(state, ask, jnp.asarray(clean))
     leaves_equal(a, b)
     for leaf in jax.tree.leaves(a._replace(hyperparams=None)):
         assert np.all(np.isfinite(np.asarray(leaf, np.float64)))
@@ -226,9 +249,10 @@ def test_nonfinite_rewards_count_as_worst_of_batch(name, bad):
 
 def test_all_nonfinite_batch_leaves_state_unchanged(name):
     s = REGISTRY[name]()
-    state = run_updates(s, jax.random.key(0), 3)
-    pop, ask = s.ask(jax.random.key(1), state)
-    new = s.tell(state, ask, jnp.full((s.population_size,), jnp.nan))
+    c = compiled(s)
+    state = c.run(jax.random.key(0), s.default_hyperparams())
+    pop, ask = c.ask(jax.random.key(1), state)
+    new = c.tell(state, ask, jnp.full((s.population_size,), jnp.nan))
     leaves_equal(new, state)
 
 
