@@ -8,11 +8,15 @@
   function sees the population split into 4 row blocks, ``tell`` gets the perturbations
   split the same way, and the final state is replicated on the 4 devices.
 * Both layouts refuse sizes that do not divide over the devices, with a clear message.
+* PGPE is checked with the pairs layout only: its state is SyS-MPGPE's (a mixture of one
+  component), and the run axis is split the same way for every mixture strategy; the ES
+  has a state of its own.
 * ``python -m experiments.multihost`` as 2 processes on this machine (``jax.distributed`` with a
   localhost coordinator, gloo collectives, 2 faked devices each) gathers the same per-run
   results that one process gets by running the two blocks with the same keys.
 
-Each case runs in a subprocess: the device count is fixed when JAX starts.
+Each case runs in a subprocess: the device count is fixed when JAX starts (the 4-device
+cases in one).
 """
 from __future__ import annotations
 
@@ -88,24 +92,45 @@ SHARDED_CHECK = textwrap.dedent("""
 
     out = {"devices": len(jax.local_devices())}
     box = (-5.12, 5.12)
+    # small: XLA:CPU's compile time grows with the batch (16 x 12 compiles 3x slower)
     strategies = {
-        "SysMPGPE": jpgpe.SysMPGPE(12, box, num_components=4, num_pairs=8),
-        "PGPE": jpgpe.PGPE(12, box, num_pairs=8),
-        "ES": jpgpe.ES(12, box, num_parents=2, num_offspring=6),
+        "SysMPGPE": jpgpe.SysMPGPE(4, box, num_components=4, num_pairs=4),
+        "PGPE": jpgpe.PGPE(4, box, num_pairs=4),
+        "ES": jpgpe.ES(4, box, num_parents=2, num_offspring=6),
     }
     for name, s in strategies.items():
         runs = 8 if name != "ES" else 4
         kw = dict(num_evaluations=12 * s.population_size, num_runs=runs, num_log_points=3,
                   progress=False)
         single = jpgpe.optimize(s, rastrigin, jax.random.key(3), **kw)
-        sharded = jpgpe.optimize(s, rastrigin, jax.random.key(3), shard="runs", **kw)
-        out[name] = {"runs": runs, **compare(single, sharded, 1e-6)}
+        if name != "PGPE":
+            sharded = jpgpe.optimize(s, rastrigin, jax.random.key(3), shard="runs", **kw)
+            out[name] = {"runs": runs, **compare(single, sharded, 1e-6)}
         if name == "ES":
             continue
         seen = []
         pairs = jpgpe.optimize(spied(s, seen), spied_fitness(seen), jax.random.key(3),
                                shard="pairs", **kw)
         out[name + "/pairs"] = {"runs": runs, "seen": seen, **compare(single, pairs, 1e-5)}
+
+    # sizes that do not divide over the 4 devices: refused before anything is compiled
+    cases = {
+        "runs_indivisible": (jpgpe.PGPE(4), dict(num_runs=6, shard="runs")),
+        "pairs_indivisible": (jpgpe.PGPE(4, num_pairs=6), dict(shard="pairs")),
+        "pairs_half": (jpgpe.SysMPGPE(4, num_pairs=2), dict(shard="pairs")),  # 4 samples
+        "population_indivisible": (jpgpe.ES(4, num_parents=2, num_offspring=6),
+                                   dict(shard="pairs")),
+        "baseline_indivisible": (jpgpe.MPGPE(4, num_samples=6), dict(shard="pairs")),
+    }
+    out["refused"] = {}
+    for name, (strategy, kw) in cases.items():
+        try:
+            jpgpe.optimize(strategy, rastrigin, jax.random.key(0), num_evaluations=12,
+                           progress=False, **kw)
+        except ValueError as e:
+            out["refused"][name] = str(e)
+        else:
+            out["refused"][name] = None
     print("RESULT " + json.dumps(out))
 """)
 
@@ -127,7 +152,7 @@ def test_four_fake_devices(sharded_run):
     assert sharded_run["devices"] == 4
 
 
-@pytest.mark.parametrize("name", ["SysMPGPE", "PGPE", "ES"])
+@pytest.mark.parametrize("name", ["SysMPGPE", "ES"])
 def test_sharded_equals_single_device(sharded_run, name):
     r = sharded_run[name]
     assert r["state_close"], r
@@ -139,7 +164,7 @@ def test_sharded_equals_single_device(sharded_run, name):
     assert r["results_close"]["center_reward"], r
 
 
-@pytest.mark.parametrize("name", ["SysMPGPE", "PGPE", "ES"])
+@pytest.mark.parametrize("name", ["SysMPGPE", "ES"])
 def test_final_state_is_sharded_over_runs(sharded_run, name):
     r = sharded_run[name]
     assert r["sharded_devices"] == 4, r
@@ -161,41 +186,18 @@ def test_pairs_sharded_close_to_single_device(sharded_run, name):
 def test_pairs_split_over_devices(sharded_run, name):
     r = sharded_run[name + "/pairs"]
     seen = {(what, tuple(shape)): (tuple(spec), devices) for what, shape, spec, devices in r["seen"]}
-    # one run's batch of 2 x 8 pairs: rows split over the 4 devices, the run axis (added by
+    # one run's batch of 2 x 4 pairs: rows split over the 4 devices, the run axis (added by
     # vmap) not split
-    assert seen[("fitness", (16, 12))] == ((None, "pairs"), 4), seen
-    assert seen[("perturbations", (8, 12))] == ((None, "pairs"), 4), seen
-    assert seen[("fitness", (1, 12))] == ((), 4), seen  # the center's value: on every device
+    assert seen[("fitness", (8, 4))] == ((None, "pairs"), 4), seen
+    assert seen[("perturbations", (4, 4))] == ((None, "pairs"), 4), seen
+    assert seen[("fitness", (1, 4))] == ((), 4), seen  # the center's value: on every device
     # the state stays whole on every device
     assert r["replicated"] and r["sharded_devices"] == 4, r
     assert r["shard_rows"] == [r["runs"]] * 4, r
 
 
-def test_refuses_sizes_that_do_not_divide():
-    code = textwrap.dedent("""
-        import json
-        import jax, jpgpe
-        from jpgpe.tasks.rastrigin import rastrigin
-        cases = {
-            "runs_indivisible": (jpgpe.PGPE(4), dict(num_runs=6, shard="runs")),
-            "pairs_indivisible": (jpgpe.PGPE(4, num_pairs=6), dict(shard="pairs")),
-            "pairs_half": (jpgpe.SysMPGPE(4, num_pairs=2), dict(shard="pairs")),  # 4 samples
-            "population_indivisible": (jpgpe.ES(4, num_parents=2, num_offspring=6),
-                                       dict(shard="pairs")),
-            "baseline_indivisible": (jpgpe.MPGPE(4, num_samples=6), dict(shard="pairs")),
-        }
-        out = {}
-        for name, (strategy, kw) in cases.items():
-            try:
-                jpgpe.optimize(strategy, rastrigin, jax.random.key(0), num_evaluations=12,
-                               progress=False, **kw)
-            except ValueError as e:
-                out[name] = str(e)
-            else:
-                out[name] = None
-        print("RESULT " + json.dumps(out))
-    """)
-    r = _run(code, devices=4, timeout=120)
+def test_refuses_sizes_that_do_not_divide(sharded_run):
+    r = sharded_run["refused"]
     for name, error in r.items():
         assert error and "divisible by the 4 local devices" in error, (name, error)
     assert "num_runs" in r["runs_indivisible"] and "got 6" in r["runs_indivisible"]
