@@ -3,7 +3,9 @@
 The kill test runs the sweep in a subprocess, waits until the second group has written a
 checkpoint (so the first group is finished and the second is mid-run), SIGKILLs it, resumes
 it with --resume and checks that every result array equals (exactly) that of an
-uninterrupted sweep with the same seed.
+uninterrupted sweep with the same seed. Only the killed sweep needs a process of its own: the
+uninterrupted sweep, the resumes and the refused resumes run ``sweep.main`` here (the resume
+reuses the uninterrupted sweep's compiled programs).
 """
 import json
 import os
@@ -31,11 +33,6 @@ TINY = ["--algorithms", "SysMPGPE,PGPE", "--lr-mu", "0.05,0.2", "--dims", "4",
 KILL = ["--algorithms", "SysMPGPE,PGPE", "--lr-mu", "0.05,0.2", "--dims", "10",
         "--seeds", "0,1", "--runs", "2", "--evaluations", "40000", "--log-points", "40",
         "--checkpoint-every", "1", "--seed", "7", "--no-progress"]
-
-
-def _run(args, out, timeout=300):
-    return subprocess.run([*COMMAND, *args, "--out", str(out)],
-                          cwd=REPO, capture_output=True, text=True, timeout=timeout)
 
 
 def _arrays(out: Path) -> dict:
@@ -145,10 +142,9 @@ def test_config_file_and_overrides(tmp_path):
     assert len(sweep.settings_of(spec, "PGPE")) == 2  # no alpha_pi for PGPE
 
 
-def test_kill_and_resume_equals_uninterrupted(tmp_path):
+def test_kill_and_resume_equals_uninterrupted(tmp_path, capsys):
     ref, out = tmp_path / "ref", tmp_path / "killed"
-    r = _run(KILL, ref)
-    assert r.returncode == 0, r.stderr
+    sweep.main([*KILL, "--out", str(ref)])
     reference = _arrays(ref)
 
     proc = subprocess.Popen([*COMMAND, *KILL, "--out", str(out)],
@@ -174,26 +170,29 @@ def test_kill_and_resume_equals_uninterrupted(tmp_path):
     shutil.copytree(out, corrupt)
     shutil.copytree(out, other)
 
-    r = _run([*KILL, "--resume"], out)
-    assert r.returncode == 0, r.stderr
+    sweep.main([*KILL, "--resume", "--out", str(out)])
     info = json.loads((out / "groups" / "pgpe_d10.json").read_text())
     assert info["resumed"] is True
     _assert_same(reference, _arrays(out))
 
-    # a corrupt checkpoint: a clear error, no silent restart
+    # a corrupt checkpoint: a clear error (the command's exit, not a traceback), no silent
+    # restart
+    capsys.readouterr()
     (corrupt / "checkpoints" / "pgpe_d10.ckpt.npz").write_bytes(b"not a checkpoint")
-    r = _run([*KILL, "--resume"], corrupt)
-    assert r.returncode != 0
-    assert "checkpoint" in r.stderr and "corrupt" in r.stderr and "Traceback" not in r.stderr
+    with pytest.raises(SystemExit) as exc:
+        sweep.main([*KILL, "--resume", "--out", str(corrupt)])
+    err = capsys.readouterr().err
+    assert exc.value.code == 2 and "checkpoint" in err and "corrupt" in err
     assert not (corrupt / "groups" / "pgpe_d10.json").exists()
 
     # a checkpoint of other settings (another --lr-mu for the unfinished PGPE group only:
     # pass the finished group's settings unchanged by dropping it from the sweep)
     args = [a if a != "SysMPGPE,PGPE" else "PGPE" for a in KILL]
     args[args.index("--lr-mu") + 1] = "0.05,0.3"
-    r = _run([*args, "--resume"], other)
-    assert r.returncode != 0
-    assert "checkpoint" in r.stderr and "lr_mu" in r.stderr and "Traceback" not in r.stderr
+    with pytest.raises(SystemExit) as exc:
+        sweep.main([*args, "--resume", "--out", str(other)])
+    err = capsys.readouterr().err
+    assert exc.value.code == 2 and "checkpoint" in err and "lr_mu" in err
     assert not (other / "groups" / "pgpe_d10.json").exists()
 
 
