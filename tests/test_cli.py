@@ -18,7 +18,11 @@ from pathlib import Path
 import pytest
 
 REPO = Path(__file__).resolve().parent.parent
+
 EXPERIMENTS = REPO / "experiments"
+
+# one worker: the commands' outputs come from one interpreter
+pytestmark = pytest.mark.xdist_group("cli")
 
 
 def _module_name(path: Path) -> str:

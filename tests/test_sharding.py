@@ -33,6 +33,9 @@ import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
 
+# one worker runs the tests of the 4-device process's results (run once)
+pytestmark = pytest.mark.xdist_group("sharding")
+
 
 def _env(devices: int) -> dict:
     env = dict(os.environ)

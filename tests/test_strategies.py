@@ -14,6 +14,8 @@ from jpgpe import distributions as dist
 
 N = 6
 
+# one worker: the tests of a strategy share its compiled programs
+pytestmark = pytest.mark.xdist_group("strategies")
 
 
 def _examples():
