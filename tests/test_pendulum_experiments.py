@@ -1,10 +1,17 @@
 """Smoke tests of the pendulum figures and studies (and the pendulum benchmark): each runs
 in --quick mode into a tmp dir and its files are checked (shapes, finite values, runs
-counted, PNG header, metadata, manifest)."""
+counted, PNG header, metadata, manifest). Each command runs as ``python -m`` runs it
+(``runpy``, as ``__main__``, from the repository root) in the test's process, which then
+shares the programs the others compiled; the float64 switch some studies turn on is put
+back after each."""
 
+import contextlib
+import io
 import json
-import subprocess
+import os
+import runpy
 import sys
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -16,13 +23,35 @@ ROOT = Path(__file__).resolve().parent.parent
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 
 
+def _main(target, *argv):
+    """``python -m target *argv`` from the repository root, in this process: (exit code,
+    stdout, stderr)."""
+    import jax
+
+    x64, saved_argv, cwd = jax.config.jax_enable_x64, sys.argv, os.getcwd()
+    stdout, stderr, code = io.StringIO(), io.StringIO(), 0
+    sys.argv = [target, *argv]
+    os.chdir(ROOT)
+    try:
+        with contextlib.redirect_stdout(stdout), contextlib.redirect_stderr(stderr), \
+                warnings.catch_warnings():  # a module imported before runs afresh as __main__
+            warnings.filterwarnings("ignore", "'.*' found in sys.modules", RuntimeWarning)
+            runpy.run_module(target, run_name="__main__", alter_sys=True)
+    except SystemExit as exit:
+        code = exit.code if isinstance(exit.code, int) else (exit.code is not None)
+    finally:
+        sys.argv = saved_argv
+        os.chdir(cwd)
+        jax.config.update("jax_enable_x64", x64)
+    return code, stdout.getvalue(), stderr.getvalue()
+
+
 def _run(target, out, *extra):
-    """``python -m target --quick ...`` from the repository root; returns its stdout."""
-    cmd = [sys.executable, "-m", target, "--quick", "--no-progress", "--seed", "3",
-           "--out", str(out), *extra]
-    proc = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=300)
-    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-4000:]
-    return proc.stdout
+    """``python -m target --quick ...``; returns its stdout."""
+    code, stdout, stderr = _main(target, "--quick", "--no-progress", "--seed", "3",
+                                 "--out", str(out), *extra)
+    assert code == 0, stdout[-2000:] + stderr[-4000:]
+    return stdout
 
 
 def _png(path):
@@ -191,9 +220,8 @@ def test_bench_unroll_auto_is_resolved(tmp_path):
     batches = {b for b, _ in got}
     assert got == {**{(b, "auto"): 1 for b in batches}, **{(b, 2): 2 for b in batches}}
     assert all(r["same_returns_as_first_variant"] for r in rows)
-    bad = subprocess.run([sys.executable, "-m", "benchmarks.bench_pendulum", "--unroll", "0,fast"],
-                         cwd=ROOT, capture_output=True, text=True)
-    assert bad.returncode == 2 and "positive integers or auto" in bad.stderr
+    code, _, stderr = _main("benchmarks.bench_pendulum", "--unroll", "0,fast")
+    assert code == 2 and "positive integers or auto" in stderr
 
 
 def test_damping_sweep_collects_committed_results(tmp_path):
