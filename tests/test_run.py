@@ -217,10 +217,9 @@ def test_bad_optimize_input():
         jpgpe.optimize(s, sphere_max, key, num_evaluations=100, unroll=0)
 
 
-@pytest.mark.parametrize("make", [lambda: jpgpe.PGPE(5, (-2.0, 2.0)),
-                                  lambda: jpgpe.SysMPGPE(5, (-2.0, 2.0), num_components=3)])
-def test_unrolled_loop_gives_the_same_result(make):
-    s, key = make(), jax.random.key(3)
+def test_unrolled_loop_gives_the_same_result():
+    """unroll is the loop's, the same for every strategy (PGPE is the K = 1 case of this)."""
+    s, key = jpgpe.SysMPGPE(5, (-2.0, 2.0), num_components=3), jax.random.key(3)
     kw = dict(num_evaluations=2 * 45, num_runs=3, num_log_points=3, progress=False)
     a = jpgpe.optimize(s, sphere_max, key, **kw)
     b = jpgpe.optimize(s, sphere_max, key, unroll=4, **kw)  # 15 updates per chunk: 4 ∤ 15
