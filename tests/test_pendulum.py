@@ -22,6 +22,10 @@ BALANCING_W = (-1.3669, 15.7276, 10.948)
 # adding energy, so once over the top it spins faster and faster.
 SPINNING_W = (1.0, 0.0, 20.0)
 
+# one worker: a test may load a program that an earlier one compiled (the session's
+# compilation cache), and MJX starts up once
+pytestmark = pytest.mark.xdist_group("pendulum")
+
 
 def _x64():
     return jax.enable_x64(True)
@@ -272,13 +276,17 @@ def test_motor_is_underpowered():
 # --------------------------------------------------------------------------- shapes / jit
 
 
+# the batch and episode of the shape checks and of MJX's unroll check (one MJX program less)
+SHAPES_W, SHAPES_STEPS = np.vstack([_random_controllers(4, seed=1), [SPINNING_W]]), 601
+
+
 @pytest.mark.parametrize("simulator", ["analytic", "mjx"])
 def test_rollout_shapes_jit_vmap(simulator):
-    task = Pendulum(simulator=simulator, num_steps=600)
-    w = np.vstack([_random_controllers(4, seed=1), [SPINNING_W]])
+    task = Pendulum(simulator=simulator, num_steps=SHAPES_STEPS)
+    w = SHAPES_W
     r = task.rollout(w)
     assert r.shape == (5,) and r.dtype == jnp.float32
-    assert np.all((np.asarray(r) >= 0) & (np.asarray(r) <= 600))
+    assert np.all((np.asarray(r) >= 0) & (np.asarray(r) <= SHAPES_STEPS))
     assert np.asarray(r)[-1] > 0  # the spinning controller passes the top within 6 s
     # usable inside someone else's jit and vmap (fitness_fn contract; optimize does both)
     r_vmap = jax.jit(jax.vmap(task.rollout))(jnp.asarray(w).reshape(5, 1, 3))
@@ -354,9 +362,13 @@ def test_balancing_controller_beats_spinning(simulator):
 def test_scan_unroll_gives_identical_results(simulator):
     """scan_unroll is a speed knob only: same returns and trajectory, bit for bit. (MJX:
     its "auto" is 1 on every platform, the base program itself, and a trajectory scans the
-    same ``rollout.episode`` as a return, so MJX compares the returns of one unroll.)"""
-    w = np.vstack([_random_controllers(5, seed=12), [SPINNING_W]])
-    steps = 203 if simulator == "analytic" else 61  # not a multiple of the unroll
+    same ``rollout.episode`` as a return, so MJX compares the returns of one unroll, its
+    base the rollout of test_rollout_shapes_jit_vmap.)"""
+    if simulator == "analytic":
+        w, steps = np.vstack([_random_controllers(5, seed=12), [SPINNING_W]]), 203
+    else:
+        w, steps = SHAPES_W, SHAPES_STEPS
+    assert steps % 2 and steps % 8  # not a multiple of the unroll
     base = Pendulum(simulator=simulator, num_steps=steps, scan_unroll=1)
     for unroll in (8, "auto") if simulator == "analytic" else (2,):
         fast = Pendulum(simulator=simulator, num_steps=steps, scan_unroll=unroll)
@@ -395,8 +407,10 @@ def test_mjx_sparse_and_dense_mass_matrix_agree():
     assert Pendulum(jacobian="sparse").mj_model().opt.jacobian == mujoco.mjtJacobian.mjJAC_SPARSE
     assert Pendulum(jacobian="dense").mj_model().opt.jacobian == mujoco.mjtJacobian.mjJAC_DENSE
     with _x64():
-        kw = dict(simulator="mjx", dtype=jnp.float64, num_steps=300)
-        w = jnp.asarray(np.vstack([_random_controllers(4, seed=13), [SPINNING_W]]), jnp.float64)
+        # the episodes of test_mjx_matches_analytic_float64_full_episode (they swing over the
+        # top), whose program is the dense one ("auto" is dense for one joint)
+        kw = dict(simulator="mjx", dtype=jnp.float64)
+        w = jnp.asarray(_random_controllers(6, seed=11), jnp.float64)
         ts = Pendulum(jacobian="sparse", **kw).trajectories(w)
         td = Pendulum(jacobian="dense", **kw).trajectories(w)
         np.testing.assert_allclose(np.asarray(ts["qpos"]), np.asarray(td["qpos"]),
