@@ -147,16 +147,18 @@ def test_one_nonfinite_row_per_update_counts_one_per_update(bad):
 def test_a_resumed_run_evaluates_only_the_updates_after_its_checkpoint(tmp_path, monkeypatch):
     """Interrupted right after its first checkpoint (2 of 4 chunks, 15 of 30 updates), a
     resumed run evaluates updates 15..29 and nothing before, runs chunks 2 and 3 once each,
-    and ends where an uninterrupted run ends."""
+    and ends where an uninterrupted run ends. (One recorder, its log cleared between the
+    calls: one fitness object, so the calls share their compiled programs.)"""
     s = jpgpe.SysMPGPE(3, BOX, num_components=3, num_pairs=2)
     path = os.path.join(tmp_path, "c.npz")
     kw = dict(num_evaluations=4 * 30, num_runs=2, num_log_points=4, progress=False,
               checkpoint_path=path, checkpoint_every=2)
-    full = jpgpe.optimize(s, Recorder(), jax.random.key(2), **{**kw, "checkpoint_path": None})
+    rec = Recorder()
+    full = jpgpe.optimize(s, rec, jax.random.key(2), **{**kw, "checkpoint_path": None})
 
     real = crash_after_first_checkpoint(monkeypatch, path)
     with pytest.raises(Stop):
-        jpgpe.optimize(s, Recorder(), jax.random.key(2), **kw)
+        jpgpe.optimize(s, rec, jax.random.key(2), **kw)
     jax.effects_barrier()
 
     chunks = []
@@ -168,22 +170,23 @@ def test_a_resumed_run_evaluates_only_the_updates_after_its_checkpoint(tmp_path,
         return real(counted, *args)
 
     monkeypatch.setattr(driver, "run_segments", counting)
-    again = Recorder()
-    resumed = jpgpe.optimize(s, again, jax.random.key(2), resume=True, **kw)
+    rec.log.clear()
+    resumed = jpgpe.optimize(s, rec, jax.random.key(2), resume=True, **kw)
+    jax.effects_barrier()
     assert chunks == [2, 3]
     # every update after the checkpoint once per run, none before it
-    counts = [c for c, p, _ in again.log if p.shape[0] == 5]  # the population and the centre
+    counts = [c for c, p, _ in rec.log if p.shape[0] == 5]  # the population and the centre
     assert sorted(counts) == sorted(list(range(15, 30)) * 2)
     for field in ("best_so_far", "mean_reward", "center_reward", "best_params", "num_nonfinite"):
         np.testing.assert_array_equal(getattr(resumed, field), getattr(full, field), err_msg=field)
     for a, b in zip(jax.tree.leaves(resumed.final_state), jax.tree.leaves(full.final_state)):
         np.testing.assert_array_equal(a, b)
     # resuming a finished run evaluates nothing
-    done = Recorder()
+    rec.log.clear()
     chunks.clear()
-    jpgpe.optimize(s, done, jax.random.key(2), resume=True, **kw)
+    jpgpe.optimize(s, rec, jax.random.key(2), resume=True, **kw)
     jax.effects_barrier()
-    assert chunks == [] and not [1 for _, p, _ in done.log if p.shape[0] == 5]
+    assert chunks == [] and not [1 for _, p, _ in rec.log if p.shape[0] == 5]
 
 
 def test_bare_loop_passes_its_unroll_to_the_scan():
