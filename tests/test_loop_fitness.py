@@ -86,16 +86,17 @@ def test_a_stateful_run_resumes_with_its_state(tmp_path, monkeypatch):
     path = os.path.join(tmp_path, "c.npz")
     kw = dict(num_evaluations=2 * 24, num_runs=2, num_log_points=6, progress=False,
               checkpoint_path=path, checkpoint_every=2)
-    full = jpgpe.optimize(s, Counter(), jax.random.key(2), **{**kw, "checkpoint_path": None})
+    counter = Counter()  # one fitness object: the three calls share their programs
+    full = jpgpe.optimize(s, counter, jax.random.key(2), **{**kw, "checkpoint_path": None})
 
     real = crash_after_first_checkpoint(monkeypatch, path)
     with pytest.raises(Stop):
-        jpgpe.optimize(s, Counter(), jax.random.key(2), **kw)
+        jpgpe.optimize(s, counter, jax.random.key(2), **kw)
     monkeypatch.setattr(driver, "run_segments", real)
     starts = []
     monkeypatch.setattr(driver, "run_segments",
                         lambda *a: starts.append(a[5]) or real(*a))
-    resumed = jpgpe.optimize(s, Counter(), jax.random.key(2), resume=True, **kw)
+    resumed = jpgpe.optimize(s, counter, jax.random.key(2), resume=True, **kw)
     assert starts == [2]  # continued after the 2 checkpointed chunks, not from the start
     np.testing.assert_array_equal(resumed.final_fitness_state, full.final_fitness_state)
     np.testing.assert_array_equal(resumed.best_so_far, full.best_so_far)
