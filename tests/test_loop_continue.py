@@ -27,14 +27,15 @@ def test_a_warm_started_run_ends_where_one_longer_run_ends(maximize):
     key = jax.random.key(8)
     long = jpgpe.optimize(s, rastrigin, key, num_evaluations=4 * 30, num_log_points=6,
                           maximize=maximize, **KW)
-    first = jpgpe.optimize(s, rastrigin, key, num_evaluations=4 * 18, num_log_points=3,
+    # two halves of one schedule (3 chunks of 5 updates): the second reuses the first's program
+    first = jpgpe.optimize(s, rastrigin, key, num_evaluations=4 * 15, num_log_points=3,
                            maximize=maximize, **KW)
-    rest = jpgpe.optimize(s, rastrigin, jax.random.key(99), num_evaluations=4 * 12,
-                          num_log_points=2, maximize=maximize, warm_start=first, **KW)
+    rest = jpgpe.optimize(s, rastrigin, jax.random.key(99), num_evaluations=4 * 15,
+                          num_log_points=3, maximize=maximize, warm_start=first, **KW)
     _states_equal(long, rest)  # the key argument is not used: the runs carry their keys
     np.testing.assert_array_equal(rest.best_reward, long.best_reward)
     np.testing.assert_array_equal(rest.final_key, long.final_key)
-    np.testing.assert_array_equal(rest.evaluations, [4 * 24, 4 * 30])  # counted on
+    np.testing.assert_array_equal(rest.evaluations, [4 * 20, 4 * 25, 4 * 30])  # counted on
 
 
 def test_warm_start_refuses_results_it_cannot_continue():
