@@ -31,7 +31,11 @@ def _bench(tmp_path, module, *argv, process=False):
         assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-4000:]
     else:
         importlib.import_module(f"benchmarks.{module}").main(argv)
-    data = json.loads(out.read_text())
+    return _checked(json.loads(out.read_text()))
+
+
+def _checked(data):
+    """A benchmark's JSON, once it names the benchmark and this machine."""
     assert data["benchmark"]
     machine = data["machine"]
     assert machine["backend"] == jax.default_backend() and machine["cpu_model"]
@@ -139,15 +143,6 @@ def test_paper_protocol_chunk(tmp_path):
     assert rows["PGPE"]["vs_PGPE"] == 1.0
 
 
-def test_user_loop_times_optimize_next_to_the_bare_loop(tmp_path):
-    data = _bench(tmp_path, "bench_user_loop", "--quick", "--evals", "40", "--runs", "2",
-                  "--dim", "6", "--repeats", "2", "--strategies", "PGPE")
-    loops = {r["loop"]: r for r in data["rows"] if r["strategy"] == "PGPE"}
-    assert set(loops) == {"optimize", "bare"}
-    assert all(r["median_s"] > 0 and r["updates"] == 20 for r in loops.values())
-    _finite_ratio(data["ratios"]["E=40 PGPE: optimize / bare"])
-
-
 def test_rl_counts_every_simulated_step(tmp_path):
     # an environment that does not load is skipped, the others still run (a simulator the
     # pendulum does not have fails as an unknown Playground name does, without its import)
@@ -230,7 +225,8 @@ def test_the_static_kernel_count_reads_loops_and_their_trip_counts():
 
 def test_the_gpu_evidence_command_runs_on_the_cpu(tmp_path):
     """``QUICK=1 bash benchmarks/gpu_session.sh evidence`` (CPU sizes, PGPE) brings back the 6
-    files a lent machine returns (at most 8), the JSON of every part in evidence.tgz."""
+    files a lent machine returns (at most 8), the JSON of every part in evidence.tgz; its
+    user-loop part times optimize next to the bare loop on the same updates."""
     import os
     import tarfile
 
@@ -245,7 +241,12 @@ def test_the_gpu_evidence_command_runs_on_the_cpu(tmp_path):
                      "user_loop.log"]
     with tarfile.open(out / "evidence.tgz") as tar:
         names = set(tar.getnames())
+        user_loop = _checked(json.load(tar.extractfile("json/user_loop.json")))
     for part in ("kernels_per_update", "user_loop", "rl", "reproduce"):
         assert f"json/{part}.json" in names, names
+    loops = {r["loop"]: r for r in user_loop["rows"] if r["strategy"] == "PGPE"}
+    assert {"optimize", "bare"} <= set(loops)  # and "base" where .gpu/ holds an old version
+    assert all(r["median_s"] > 0 and r["updates"] == 20 for r in loops.values())
+    _finite_ratio(user_loop["ratios"]["E=40 PGPE: optimize / bare"])
     assert any(n.startswith("hlo/") for n in names)
     assert "wrote" in (out / "user_loop.log").read_text()  # the benchmark ran to its end
