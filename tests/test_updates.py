@@ -5,7 +5,9 @@ The fused kernel runs when one component per parameter moves; the dense twin of
 switches the fused kernel serves, both must give the same new state from the same state
 and rewards, at every update of a long run that includes batches with NaN rewards and
 batches where no reward is finite. (Whole trajectories are not compared: they are chaotic,
-so rounding-level differences grow.)
+so rounding-level differences grow.) The static switch (σ on positive factors only) makes a
+program of its own; the known maximum and the factor floor are hyperparameters, so their
+four combinations run as four runs of one vmapped program.
 """
 import jax
 import jax.numpy as jnp
@@ -20,9 +22,9 @@ N = 5
 
 # (num_components, num_pairs) pairs the fused kernel serves
 FUSED_SIZES = [(1, 1), (1, 3), (4, 1)]
-# (sigma_positive_only, max_reward, min_factor)
-SWITCHES = [(True, None, None), (True, 0.0, None), (False, None, None), (True, None, -1.0),
-            (False, 0.0, -1.0)]
+# (max_reward, min_factor), one run each: None is the default (no known maximum, the
+# default floor)
+SWITCHES = [(None, None), (0.0, None), (None, -1.0), (0.0, -1.0)]
 
 
 def flaky_sphere(x):
@@ -33,11 +35,11 @@ def flaky_sphere(x):
     return values.at[0].set(jnp.where((u > 0.5) & (u < 0.5 + 1 / 7), jnp.nan, values[0]))
 
 
-def both_paths(dense, fused, key, num_updates):
+def both_paths(dense, fused, key, num_updates, hyperparams):
     """Follow the dense path's trajectory; at every update also tell the fused kernel the
     same state, population and rewards. Returns the final dense state and, per update, the
     largest difference between the two new mixtures (relative to 1 + |value|)."""
-    state = dense.init(jax.random.fold_in(key, 0))
+    state = dense.init(jax.random.fold_in(key, 0), hyperparams)
 
     def step(state, k):
         pop, ask = dense.ask(k, state)
@@ -53,24 +55,33 @@ def both_paths(dense, fused, key, num_updates):
     return jax.lax.scan(step, state, jax.random.split(key, num_updates))
 
 
-def make(k, p, sigma_positive_only, max_reward, min_factor):
+def make(k, p, sigma_positive_only, max_reward=None, min_factor=None):
     return jpgpe.SysMPGPE(N, (-2.0, 2.0), num_components=k, num_pairs=p,
                           sigma_positive_only=sigma_positive_only, max_reward=max_reward,
                           min_factor=min_factor, lr_mu=0.3, lr_sigma=0.2, lr_pi=0.2)
 
 
+def switched(strategy):
+    """Its hyperparameters with SWITCHES as a leading axis, one combination per run."""
+    hps = [make(strategy.num_components, strategy.num_pairs, strategy.sigma_positive_only,
+                *switch).default_hyperparams() for switch in SWITCHES]
+    return jax.tree.map(lambda *v: jnp.stack([jnp.asarray(x, jnp.float32) for x in v]), *hps)
+
+
 @pytest.mark.parametrize("k, p", FUSED_SIZES)
-@pytest.mark.parametrize("sigma_positive_only, max_reward, min_factor", SWITCHES)
-def test_fused_kernel_equals_dense_path(k, p, sigma_positive_only, max_reward, min_factor):
-    fused = make(k, p, sigma_positive_only, max_reward, min_factor)
-    slow = dense(make(k, p, sigma_positive_only, max_reward, min_factor))
+@pytest.mark.parametrize("sigma_positive_only", [True, False])
+def test_fused_kernel_equals_dense_path(k, p, sigma_positive_only):
+    fused = make(k, p, sigma_positive_only)
+    slow = dense(make(k, p, sigma_positive_only))
     assert fused.fused and not slow.fused
-    key = jax.random.key(4)
-    final, (gap, same_count) = jax.jit(lambda k_: both_paths(slow, fused, k_, 120))(key)
+    key, hps = jax.random.key(4), switched(fused)
+    run = jax.vmap(lambda hp: both_paths(slow, fused, key, 120, hp))
+    final, (gap, same_count) = jax.jit(run)(hps)
     assert np.all(np.asarray(same_count))
     assert float(np.max(np.asarray(gap))) < 1e-5, np.asarray(gap)
     start = fused.init(jax.random.fold_in(key, 0)).mixture.means
-    assert np.asarray(final.mixture.means != start).any()  # the updates did move the mixture
+    for means in np.asarray(final.mixture.means):  # each run's updates moved its mixture
+        assert (means != np.asarray(start)).any()
 
 
 def test_fused_is_chosen_by_what_the_update_needs():
