@@ -35,7 +35,7 @@ def flaky_sphere(x):
     return values.at[0].set(jnp.where((u > 0.5) & (u < 0.5 + 1 / 7), jnp.nan, values[0]))
 
 
-def both_paths(dense, fused, key, num_updates, hyperparams):
+def both_paths(dense, fused, key, num_updates, hyperparams=None):
     """Follow the dense path's trajectory; at every update also tell the fused kernel the
     same state, population and rewards. Returns the final dense state and, per update, the
     largest difference between the two new mixtures (relative to 1 + |value|)."""
