@@ -110,13 +110,22 @@ UPDATES = 10  # of the contract tests' runs
 
 @functools.lru_cache(maxsize=None)
 def compiled(strategy):
-    """One strategy's jitted verbs and runs of UPDATES updates, ``run(key, hyperparams)``:
-    alone, vmapped over keys (``runs``) and over hyperparameters (``sweep``)."""
+    """One strategy's jitted verbs and runs of UPDATES updates, ``run(key, hyperparams)``,
+    alone and vmapped over both (``runs``: a key and a hyperparameter set per run, as
+    optimize runs them)."""
     run = jax.jit(lambda key, hp: run_updates(strategy, key, UPDATES, hp))
     return SimpleNamespace(init=jax.jit(strategy.init), ask=jax.jit(strategy.ask),
-                           tell=jax.jit(strategy.tell), run=run,
-                           runs=jax.jit(jax.vmap(run, in_axes=(0, None))),
-                           sweep=jax.jit(jax.vmap(run, in_axes=(None, 0))))
+                           tell=jax.jit(strategy.tell), run=run, runs=jax.jit(jax.vmap(run)))
+
+
+def per_run(tree, runs=3):
+    """``tree`` (keys or hyperparameters) repeated along a new run axis, each leaf of its own
+    dtype (not weakly typed: every call traces ``runs`` the same way)."""
+    def repeat(x):
+        x = jnp.asarray(x)
+        return jnp.broadcast_to(x.astype(x.dtype) if jnp.issubdtype(x.dtype, jnp.number)
+                                else x, (runs, *x.shape))
+    return jax.tree.map(repeat, tree)
 
 
 @pytest.fixture(params=sorted(REGISTRY))
@@ -152,7 +161,7 @@ def test_vmapped_runs_equal_runs_one_by_one(name):
     s = REGISTRY[name]()
     c, hp = compiled(s), s.default_hyperparams()
     keys = jax.random.split(jax.random.key(5), 3)
-    batched = c.runs(keys, hp)
+    batched = c.runs(keys, per_run(hp))
     for i, k in enumerate(keys):
         single = c.run(k, hp)
         for x, y in zip(jax.tree.leaves(batched), jax.tree.leaves(single)):
@@ -165,9 +174,9 @@ def test_vmap_over_learning_rates_is_one_sweep(name):
     field = s.default_hyperparams()._fields[0]
     values = jnp.array([0.05, 0.1, 0.4])
     hp = s.default_hyperparams()
-    hps = hp._replace(**{field: values}, **{f: jnp.full(3, v) for f, v in hp._asdict().items() if f != field})
+    hps = per_run(hp)._replace(**{field: values})
     key, c = jax.random.key(6), compiled(s)
-    swept = c.sweep(key, hps)
+    swept = c.runs(per_run(key), hps)
     for i, v in enumerate(values):
         single = c.run(key, hp._replace(**{field: float(v)}))
         np.testing.assert_allclose(np.asarray(s.center(jax.tree.map(lambda x: x[i], swept))),
