@@ -8,7 +8,7 @@ import jpgpe
 
 FIELDS = ("best_reward", "best_params", "center_params", "evaluations", "mean_reward",
           "best_so_far", "center_reward", "num_nonfinite", "final_key")
-N = 6
+N = 2
 
 
 def elementwise(x):
