@@ -12,7 +12,7 @@ import pytest
 import jpgpe
 from jpgpe import distributions as dist
 
-N = 6
+N = 3
 
 # one worker: the tests of a strategy share its compiled programs
 pytestmark = pytest.mark.xdist_group("strategies")
