@@ -1,13 +1,18 @@
 """The README's "Policy search" snippet runs as written, with a short episode and a small
 budget (skipped without MuJoCo Playground, the ``rl`` extra)."""
+import importlib.util
 import re
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-pytest.importorskip("mujoco_playground")
-pytestmark = pytest.mark.slow  # one Playground optimize call: ~40 s on 2 CPU cores
+pytestmark = [
+    pytest.mark.slow,  # one Playground optimize call: ~30 s on 2 CPU cores
+    # skipped without it, found without importing it (collecting costs no Playground import)
+    pytest.mark.skipif(importlib.util.find_spec("mujoco_playground") is None,
+                       reason="needs MuJoCo Playground (the rl extra)"),
+]
 
 README = Path(__file__).resolve().parent.parent / "README.md"
 # what the snippet says -> what the test runs (same code, CPU-test sizes)

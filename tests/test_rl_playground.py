@@ -1,5 +1,7 @@
 """MuJoCo Playground environments through jpgpe.rl (skipped without the rl extra): loading on a
 machine picks MJX's JAX backend, sizes are discovered, and a tiny population evaluates."""
+import importlib.util
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -7,7 +9,9 @@ import pytest
 
 from jpgpe import rl
 
-pytest.importorskip("mujoco_playground")
+# skipped without it, found without importing it (collecting costs no Playground import)
+pytestmark = pytest.mark.skipif(importlib.util.find_spec("mujoco_playground") is None,
+                                reason="needs MuJoCo Playground (the rl extra)")
 
 
 def test_playground_uses_mjx_in_jax():
