@@ -10,6 +10,9 @@ For each environment and population size, in one process:
 
 Steps/s counts every simulated step of every rollout (``2·P · episodes · episode_length``
 per update), whether or not its episode has ended (masked steps are still simulated).
+A call of ``optimize`` also evaluates the final search centre apart (one more episode of a
+single member, for the last logged centre reward); ``extra_rollouts`` is what a call costs
+beyond its updates' rollouts, in units of one population's rollouts.
 Environments: the project's pendulum (analytic twin and MJX) through ``jpgpe.rl.pendulum_task``,
 and MuJoCo Playground's ``PendulumSwingup``, ``CartpoleSwingup`` and
 ``CartpoleSwingupSparse`` through ``jpgpe.rl.from_playground`` with ``impl="jax"`` (MJX),
@@ -87,18 +90,19 @@ def measure(name, task, pairs, updates, repeats) -> dict:
             "rollouts_steps_per_s": steps / roll_s,
             "optimize_first_s": round(first_o, 3), "optimize_s": opt_s,
             "optimize_steps_per_s": steps * updates / opt_s,
-            "optimize_over_rollouts": (steps * updates / opt_s) / (steps / roll_s)}
+            "optimize_over_rollouts": (steps * updates / opt_s) / (steps / roll_s),
+            "extra_rollouts": opt_s / roll_s - updates}
 
 
 def main(argv=None) -> int:
     p = common.parser(__doc__)
     p.add_argument("--envs", default="pendulum-analytic,pendulum-mjx," + ",".join(PLAYGROUND))
     p.add_argument("--pairs", default=None, help="comma list (default 512,4096; --quick 4,16)")
-    p.add_argument("--updates", type=int, default=None, help="updates per optimize call (5)")
+    p.add_argument("--updates", type=int, default=None, help="updates per optimize call (20)")
     p.add_argument("--episode-length", type=int, default=None, help="steps (1000; --quick 50)")
     args = p.parse_args(argv)
     pairs = [int(x) for x in (args.pairs or ("4,16" if args.quick else "512,4096")).split(",")]
-    updates = args.updates or (2 if args.quick else 5)
+    updates = args.updates or (2 if args.quick else 20)
     length = args.episode_length or (50 if args.quick else 1000)
     repeats = args.repeats or (1 if args.quick else 3)
     rows, skipped = [], {}
@@ -113,7 +117,7 @@ def main(argv=None) -> int:
                   f"through optimize, {rows[-1]['rollouts_steps_per_s']:.3g} rollouts alone",
                   flush=True)
     reporting.print_table(rows, ["env", "pairs", "num_params", "rollouts_steps_per_s",
-                                  "optimize_steps_per_s", "optimize_over_rollouts",
+                                  "optimize_steps_per_s", "optimize_over_rollouts", "extra_rollouts",
                                   "optimize_first_s"])
     path = common.write_json(NAME, {"rows": rows, "skipped": skipped, "config": {
         "pairs": pairs, "updates": updates, "episode_length": length}}, args.out)

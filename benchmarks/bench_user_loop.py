@@ -16,6 +16,7 @@ one process, with the repeats of all variants interleaved:
 * ``optimize (base <sha>)``, with ``--base COMMIT`` (or a ``jpgpe-<sha>.tar`` of ``git
   archive <sha> jpgpe``): that version's own ``optimize``, called the same way, in the same
   process (:func:`benchmarks.compare_versions.import_commit`): did a change to the loop pay?
+* ``optimize(unroll=u)``, with ``--unrolls 2,4``: the same call with ``unroll=u``.
 
 Reported: median seconds per call, evaluations/s, and the per-repeat ratios
 ``optimize / bare`` and ``jpgpe / evosax`` (medians of paired ratios).
@@ -36,14 +37,14 @@ FIG2 = paper.FIGURES["fig2"]
 NAMES = ("PGPE", "SysMPGPE")
 
 
-def _optimize_call(strategy, fitness, key, evals, runs, progress, lib=None):
+def _optimize_call(strategy, fitness, key, evals, runs, progress, lib=None, **options):
     import jpgpe
 
     lib = lib or jpgpe
 
     def call():
         return lib.optimize(strategy, fitness, key, num_evaluations=evals, num_runs=runs,
-                            progress=progress).best_reward
+                            progress=progress, **options).best_reward
 
     return call
 
@@ -64,6 +65,10 @@ def variants(args, evals):
             loop = "optimize" if progress else "optimize(progress=False)"
             out[f"{name}/{loop}"] = (_optimize_call(s, rastrigin, key, evals, args.runs, progress),
                                      {**info, "loop": loop})
+        for u in args.unrolls:
+            out[f"{name}/optimize(unroll={u})"] = (
+                _optimize_call(s, rastrigin, key, evals, args.runs, True, unroll=u),
+                {**info, "loop": f"optimize(unroll={u})"})
         if args.base_lib is not None:
             lib, sha = args.base_lib
             old = compare_versions.make(lib, name, args.dim)
@@ -105,7 +110,8 @@ def measure(args, evals) -> tuple[list[dict], dict]:
     ratios = {}
     for name in args.strategies.split(","):
         bare = timed[f"{name}/bare"]["all_s"]
-        for loop in ("optimize", "optimize(progress=False)"):
+        for loop in ("optimize", "optimize(progress=False)",
+                     *(f"optimize(unroll={u})" for u in args.unrolls)):
             if f"{name}/{loop}" in timed:
                 ratios[f"E={evals} {name}: {loop} / bare"] = common.paired_ratio(
                     bare, timed[f"{name}/{loop}"]["all_s"])
@@ -125,9 +131,12 @@ def main(argv=None):
     p.add_argument("--dim", type=int, default=FIG2.num_params)
     p.add_argument("--strategies", default=",".join(NAMES))
     p.add_argument("--no-progress-too", action="store_true", help="also time progress=False")
+    p.add_argument("--unrolls", default="",
+                   help="also time optimize with each of these unroll values (comma list)")
     p.add_argument("--base", default=None,
                    help="also time this commit's optimize (a sha, or a jpgpe-<sha>.tar)")
     args = p.parse_args(argv)
+    args.unrolls = [int(u) for u in args.unrolls.split(",") if u]
     args.base_lib = compare_versions.import_commit(args.base) if args.base else None
     budgets = [int(float(x)) for x in (args.evals or ("2000" if args.quick else "20000,200000")).split(",")]
     args.repeats = args.repeats or (2 if args.quick else 5)

@@ -115,8 +115,9 @@ def static_count(hlo: str) -> dict:
 
 
 # -- the programs ---------------------------------------------------------------------------
-def programs_of(name: str, evals: int, runs: int, dim: int, key) -> dict:
-    """``{label: (compiled, call, updates)}``: the bare loop and optimize's segment."""
+def programs_of(name: str, evals: int, runs: int, dim: int, key, unroll: int = 1) -> dict:
+    """``{label: (compiled, call, updates)}``: the bare loop and optimize's segment, both
+    with ``unroll`` updates per loop iteration."""
     import jax
 
     import jpgpe
@@ -127,10 +128,10 @@ def programs_of(name: str, evals: int, runs: int, dim: int, key) -> dict:
     s = common.strategy(name, dim)
     updates = evals // s.population_size
     states, keys = common.init_states(s, key, runs)
-    bare = jax.jit(common.bare_runs(s, rastrigin, updates)).lower(states, keys).compile()
+    bare = jax.jit(common.bare_runs(s, rastrigin, updates, unroll)).lower(states, keys).compile()
     out = {f"{name} bare": (bare, lambda: bare(states, keys), updates)}
 
-    progs = programs.programs(s, rastrigin, 1.0, None, runs, 1)
+    progs = programs.programs(s, rastrigin, 1.0, None, runs, unroll)
     hp = checks.per_run_hyperparams(s, None, runs)
     lengths = checks.schedule(updates, 200)
     size = driver.segment_size(len(lengths))
@@ -141,7 +142,7 @@ def programs_of(name: str, evals: int, runs: int, dim: int, key) -> dict:
 
     def whole_call():  # what the trace sees: every program of one call
         return jpgpe.optimize(s, rastrigin, key, num_evaluations=evals, num_runs=runs,
-                              progress=False).best_reward
+                              progress=False, unroll=unroll).best_reward
 
     out[f"{name} optimize"] = (seg, whole_call, updates * size // len(lengths))
     return out
@@ -193,15 +194,17 @@ def main(argv=None):
     p.add_argument("--runs", type=int, default=FIG2.runs)
     p.add_argument("--dim", type=int, default=FIG2.num_params)
     p.add_argument("--strategies", default=",".join(NAMES))
+    p.add_argument("--unroll", type=int, default=1, help="updates per loop iteration (1)")
     p.add_argument("--trace", action="store_true", help="also count kernels in a profiler trace")
     p.add_argument("--dump", default=None, help="write each program's optimised HLO here")
     args = p.parse_args(argv)
-    print(f"# kernels per update: {args.dim}-D Rastrigin, {args.runs} runs, E = {args.evals}")
+    print(f"# kernels per update: {args.dim}-D Rastrigin, {args.runs} runs, E = {args.evals}, "
+          f"unroll {args.unroll}")
     print("#", common.describe_machine(), flush=True)
     rows, key = [], jax.random.key(args.seed)
     for name in args.strategies.split(","):
         for label, (compiled, call, updates) in programs_of(
-                name, args.evals, args.runs, args.dim, key).items():
+                name, args.evals, args.runs, args.dim, key, args.unroll).items():
             hlo = compiled.as_text()
             if args.dump:
                 os.makedirs(args.dump, exist_ok=True)
@@ -226,7 +229,8 @@ def main(argv=None):
             for k, (n, us) in list(row.get("trace", {}).items())[:30]:
                 print(f"   {n:6.2f}/update {us:7.2f} us  {k}")
     path = common.write_json("kernels_per_update", {
-        "config": {"evals": args.evals, "runs": args.runs, "dim": args.dim}, "rows": rows},
+        "config": {"evals": args.evals, "runs": args.runs, "dim": args.dim,
+                   "unroll": args.unroll}, "rows": rows},
         args.out)
     print(f"wrote {path}")
     return rows

@@ -153,6 +153,7 @@ def test_rl_counts_every_simulated_step(tmp_path):
     assert row["population"] == 4 and row["episode_length"] == 7 and row["updates"] == 3
     assert row["rollouts_steps_per_s"] * row["rollouts_s"] == pytest.approx(4 * 7)
     assert row["optimize_steps_per_s"] * row["optimize_s"] == pytest.approx(4 * 7 * 3)
+    assert row["extra_rollouts"] == pytest.approx(row["optimize_s"] / row["rollouts_s"] - 3)
     assert "simulator must be one of" in data["skipped"]["pendulum-nosuch"]
 
 

@@ -198,6 +198,32 @@ def test_bare_loop_passes_its_unroll_to_the_scan():
     assert '"known_trip_count":{"n":"3"}' in text
 
 
+def test_the_best_sample_is_read_from_the_population_the_fitness_saw():
+    """The tracking reads the best row through an optimization barrier on the population
+    (else XLA recomputes it from the means inside the tell's fusion and, on a GPU, copies
+    the means every update); the barrier's operand is the population itself."""
+    from jpgpe.loop import steps
+
+    s = jpgpe.PGPE(3, BOX)
+    chunk = steps.make_chunk(s, sphere, 1.0, base=2)
+    carry = steps.Carry(s.init(jax.random.key(0)), jax.random.key(1), jnp.float32(-jnp.inf),
+                        jnp.full(3, jnp.nan), jnp.int32(0))
+    jaxpr = jax.make_jaxpr(chunk)(carry, 2)
+    barrier_shapes = [str(v.aval) for eq in _equations(jaxpr.jaxpr)
+                      if eq.primitive.name == "optimization_barrier" for v in eq.invars]
+    assert barrier_shapes == [f"float32[{s.population_size},3]"]
+
+
+def _equations(jaxpr):
+    """Every equation of ``jaxpr`` and of the jaxprs nested in it."""
+    for eq in jaxpr.eqns:
+        yield eq
+        for v in eq.params.values():
+            inner = getattr(v, "jaxpr", None)
+            if inner is not None and hasattr(inner, "eqns"):
+                yield from _equations(inner)
+
+
 def test_a_warm_start_must_be_a_result():
     s = jpgpe.PGPE(2, BOX)
     with pytest.raises(TypeError, match="warm_start must be the OptimizeResult of an earlier "

@@ -182,6 +182,10 @@ def track(carry: Carry, tally: Tally, state, fitness_state, key, population, rew
     # (one op after XLA merges the two), read here so that XLA writes the tracking's
     # scalars in the kernel that writes the strategy's (one kernel less per update)
     better = jnp.any(finite) & (ranked[i] > carry.best_reward)
+    # the best sample is read from the population as the fitness saw it: without the
+    # barrier XLA recomputes the row from the means inside the tell's fusion, which then
+    # cannot write the new means in place (one copy of the means per update on a GPU)
+    population = jax.lax.optimization_barrier(population)
     count = finite_count(finite)
     mean = jnp.sum(jnp.where(finite, rewards, 0.0)) / jnp.maximum(count, 1)
     return carry._replace(
