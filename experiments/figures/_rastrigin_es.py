@@ -14,11 +14,20 @@ Files in --out: ``<algorithm>.{npz,csv,json}``, ``es_search/es_<mu>_<lambda>_<re
 Keys: ES search setting (i, j) (population i, recombination j) uses
 ``fold_in(key, 1000 + 10 i + j)``, final run set i (SyS-MPGPE, PGPE, ES) ``fold_in(key, i)``,
 the evosax strategies ``fold_in(key, 50 + i)``.
+
+The search's run sets and the final SyS-MPGPE and PGPE run sets run at once in
+``--workers`` threads (the final ES once chosen): each is the ``jpgpe.optimize`` call it
+would be alone, so its result is the same; their XLA compilations, most of a run set's
+time on a GPU at these sizes, overlap (a run set's ``wall_s`` then includes the time it
+shared the cores and the device with the others).
 """
 from __future__ import annotations
 
 import argparse
+import contextlib
+import os
 import time
+from concurrent.futures import Future, ThreadPoolExecutor
 
 from jpgpe import presets
 
@@ -100,6 +109,9 @@ def build_parser(figure: paper.Figure, experiment: str, doc: str, module: str):
                         f"(default {figure.options['search_runs']})")
     p.add_argument("--es", default=None, metavar="MU:LAMBDA[:RECOMB]",
                    help="skip the search and use this ES setting")
+    p.add_argument("--workers", type=cli.positive_int, default=None,
+                   help="run sets run at once, in threads (default: the usable cores, at "
+                        "most 8; 1: one after another); results are the same")
     p.add_argument("--compare", action="store_true",
                    help="also run evosax's PGPE and SNES (needs pip install jpgpe[compare])")
     p.add_argument("--compare-population", type=cli.positive_int, default=100,
@@ -134,25 +146,81 @@ def parse(figure: paper.Figure, experiment: str, doc: str, module: str, argv):
 # --------------------------------------------------------------------------- running
 
 
-def es_search(args, figure, ctx) -> tuple[list[dict], tuple[int, int, str]]:
-    """The ES search: one run set per (population, recombination); rows and the choice."""
-    search_args = argparse.Namespace(**{**vars(args), "out": args.out / "es_search"})
-    search = []
+def workers(args) -> int:
+    """Run sets run at once (``--workers``; default: the usable cores, at most 8)."""
+    if args.workers:
+        return args.workers
+    try:
+        cores = len(os.sched_getaffinity(0))
+    except AttributeError:  # not Linux
+        cores = os.cpu_count() or 1
+    return max(1, min(8, cores))
+
+
+class RunSets:
+    """Run sets submitted to a pool of ``workers`` threads, each one ``runs.run_and_save``.
+
+    Every run set is the call the figure makes alone (same strategy, key and sizes, so the
+    same compiled program and the same result); running several at once overlaps their XLA
+    compilations with each other and with the device. With more than one worker the sets
+    show no progress bars (their bars would interleave): each prints one line when done.
+    """
+
+    def __init__(self, args, figure, ctx, pool: ThreadPoolExecutor | None):
+        self.args, self.figure, self.ctx, self.pool = args, figure, ctx, pool
+
+    def submit(self, out, name: str, strategy, key_index: int, **kwargs) -> Future:
+        args = argparse.Namespace(**{**vars(self.args), "out": out})
+        if self.pool is None:
+            done = Future()
+            done.set_result(self._run(args, name, strategy, key_index, kwargs))
+            return done
+        args.no_progress = True
+        return self.pool.submit(self._run, args, name, strategy, key_index, kwargs,
+                                cli.progress_enabled(self.args))
+
+    def _run(self, args, name, strategy, key_index, kwargs, announce=False):
+        ctx = self.ctx
+        res, s = runs.run_and_save(args, name, strategy, ctx["fitness"],
+                                   key=ctx["fold"](key_index), meta=ctx["meta"],
+                                   maximize=self.figure.maximize, threshold=ctx["threshold"],
+                                   **kwargs)
+        if announce:
+            print(f"[{args.experiment}] {name} done ({s['wall_s']:.1f} s)", flush=True)
+        return res, s
+
+
+def search_settings(args, figure) -> list[tuple[int, int, int, str, object]]:
+    """``(key index, mu, lambda, recombination, strategy)`` of every ES search setting that
+    fits the budget, in the table's order."""
+    settings = []
     for i, (mu, lam) in enumerate(args.populations):
         for j, recomb in enumerate(args.recombinations):
-            if lam > args.evaluations:
-                continue
-            es = figure.strategy("ES", num_params=args.dims, num_parents=mu,
-                                 num_offspring=lam, recombination=recomb)
-            _, s = runs.run_and_save(search_args, f"es_{mu}_{lam}_{recomb}", es, ctx["fitness"],
-                                     key=ctx["fold"](1000 + 10 * i + j), meta=ctx["meta"],
-                                     maximize=figure.maximize, threshold=ctx["threshold"],
-                                     runs=args.search_runs)
-            search.append({"mu": mu, "lambda": lam, "recombination": recomb,
-                           "runs": s["runs"],
-                           "final_best_mean": s["final_best_so_far"]["mean"],
-                           "final_best_std": s["final_best_so_far"]["std"],
-                           "final_center_mean": s["final_center_reward"]["mean"]})
+            if lam <= args.evaluations:
+                settings.append((1000 + 10 * i + j, mu, lam, recomb, figure.strategy(
+                    "ES", num_params=args.dims, num_parents=mu, num_offspring=lam,
+                    recombination=recomb)))
+    return settings
+
+
+def submit_search(sets: RunSets) -> list[tuple[tuple, Future]]:
+    """Start the ES search: one run set per setting; ``[(setting, future)]``."""
+    args = sets.args
+    return [((mu, lam, recomb), sets.submit(args.out / "es_search", f"es_{mu}_{lam}_{recomb}",
+                                            es, k, runs=args.search_runs))
+            for k, mu, lam, recomb, es in search_settings(args, sets.figure)]
+
+
+def es_search(args, figure, ctx, submitted) -> tuple[list[dict], tuple[int, int, str]]:
+    """The ES search's rows (from :func:`submit_search`'s run sets) and the choice."""
+    search = []
+    for (mu, lam, recomb), future in submitted:
+        s = future.result()[1]
+        search.append({"mu": mu, "lambda": lam, "recombination": recomb,
+                       "runs": s["runs"],
+                       "final_best_mean": s["final_best_so_far"]["mean"],
+                       "final_best_std": s["final_best_so_far"]["std"],
+                       "final_center_mean": s["final_center_reward"]["mean"]})
     chosen = search[0]
     for row in search[1:]:
         a, b = row["final_best_mean"], chosen["final_best_mean"]
@@ -169,20 +237,30 @@ def es_search(args, figure, ctx) -> tuple[list[dict], tuple[int, int, str]]:
     return search, (chosen["mu"], chosen["lambda"], chosen["recombination"])
 
 
-def final_strategies(args, figure, es_choice) -> dict[str, tuple[str, object]]:
-    """Algorithm -> (plot label, strategy) of the final run sets, in :data:`FINAL` order."""
-    mu, lam, recomb = es_choice
+def final_strategies(args, figure, es_choice=None) -> dict[str, tuple[str, object]]:
+    """Algorithm -> (plot label, strategy) of the final run sets, in :data:`FINAL` order
+    (without the ES where ``es_choice`` is None)."""
     n, lr = args.dims, args.lr
-    return {
+    final = {
         "SysMPGPE": (presets.label("SysMPGPE"), figure.strategy(
             "SysMPGPE", num_params=n, num_components=args.components, init_std=args.init_std,
             lr_mu=lr, lr_sigma=lr, lr_pi=args.lr_pi)),
         "PGPE": (presets.label("PGPE"), figure.strategy("PGPE", num_params=n, lr_mu=lr,
                                                         lr_sigma=lr)),
-        "ES": (f"ES ({mu},{lam})" + ("" if recomb == "none" else f" {recomb}"),
-               figure.strategy("ES", num_params=n, num_parents=mu, num_offspring=lam,
-                               recombination=recomb)),
     }
+    if es_choice is not None:
+        mu, lam, recomb = es_choice
+        final["ES"] = (f"ES ({mu},{lam})" + ("" if recomb == "none" else f" {recomb}"),
+                       figure.strategy("ES", num_params=n, num_parents=mu, num_offspring=lam,
+                                       recombination=recomb))
+    return final
+
+
+def submit_final(sets: RunSets, final: dict) -> dict[str, tuple[str, Future]]:
+    """Start the final run sets (key ``fold_in(key, i)``, i their place in :data:`FINAL`)."""
+    return {name: (label, sets.submit(sets.args.out, presets.slug(name), strategy,
+                                      FINAL.index(name), extra={"label": label}))
+            for name, (label, strategy) in final.items()}
 
 
 def compare_runs(args, figure, ctx, results: dict, rows: list) -> None:
@@ -223,20 +301,47 @@ def _context(args, figure) -> dict:
             "fold": lambda i: jax.random.fold_in(key, i)}
 
 
+@contextlib.contextmanager
+def thread_pool(count: int):
+    """A pool of ``count`` threads (None for one: run sets run where submitted); on an error
+    the run sets not yet started are dropped."""
+    if count == 1:
+        yield None
+        return
+    pool = ThreadPoolExecutor(count)
+    try:
+        yield pool
+    except BaseException:
+        pool.shutdown(wait=True, cancel_futures=True)
+        raise
+    pool.shutdown(wait=True)
+
+
+def run_all(args, figure, ctx) -> tuple[list, tuple, dict, list]:
+    """The search and the final run sets: ``(search rows, ES choice, curves by label,
+    summary rows)``. The search's run sets and the final SyS-MPGPE and PGPE run sets (which
+    need no choice) start at once, the final ES once the search has chosen it."""
+    with thread_pool(workers(args)) as pool:
+        sets = RunSets(args, figure, ctx, pool)
+        searching = [] if args.fixed_es else submit_search(sets)
+        started = submit_final(sets, final_strategies(args, figure))
+        search, es_choice = (([], args.fixed_es) if args.fixed_es
+                             else es_search(args, figure, ctx, searching))
+        started.update(submit_final(sets, {"ES": final_strategies(args, figure,
+                                                                  es_choice)["ES"]}))
+        results, rows = {}, []
+        for label, future in started.values():
+            res, s = future.result()
+            results[label] = res
+            rows.append(tables.summary_row(label, s, scale=ctx["scale"]))
+    return search, es_choice, results, rows
+
+
 def run(argv=None, *, figure: paper.Figure, experiment: str, doc: str, module: str) -> dict:
     """One of the two figures, end to end (see the module docstring); returns its rows."""
     args = parse(figure, experiment, doc, module, argv)
     ctx = _context(args, figure)
-    search, es_choice = ([], args.fixed_es) if args.fixed_es else es_search(args, figure, ctx)
-    results, rows = {}, []
-    final = final_strategies(args, figure, es_choice)
-    for i, (name, (label, strategy)) in enumerate(final.items()):
-        res, s = runs.run_and_save(args, presets.slug(name), strategy, ctx["fitness"],
-                                   key=ctx["fold"](i), meta=ctx["meta"],
-                                   maximize=figure.maximize, threshold=ctx["threshold"],
-                                   extra={"label": label})
-        results[label] = res
-        rows.append(tables.summary_row(label, s, scale=ctx["scale"]))
+    search, es_choice, results, rows = run_all(args, figure, ctx)
     if args.compare:
         compare_runs(args, figure, ctx, results, rows)
     goal = "maximise" if figure.maximize else "minimise"
