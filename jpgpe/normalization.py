@@ -11,15 +11,13 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
-from . import reductions
-
 Array = jax.Array
 
 
 def replace_nonfinite(rewards: Array) -> tuple[Array, Array]:
     """Apply the non-finite policy. Returns ``(clean_rewards, any_finite)``."""
     finite = jnp.isfinite(rewards)
-    worst = reductions.minimum(jnp.where(finite, rewards, jnp.inf))
+    worst = jnp.min(jnp.where(finite, rewards, jnp.inf))
     any_finite = jnp.any(finite)
     clean = jnp.where(finite, rewards, jnp.where(any_finite, worst, 0.0))
     return clean, any_finite

@@ -14,7 +14,6 @@ from typing import Any, Callable, NamedTuple
 import jax
 import jax.numpy as jnp
 
-from .. import reductions
 from ..strategy import Strategy
 from . import fitness, results
 
@@ -153,25 +152,42 @@ def close_tally(carry: Carry, tally: Tally) -> tuple[Carry, Array, Array]:
     return carry, tally.mean_sum, tally.first_center
 
 
+#: batches up to this size count their finite rewards by elementwise adds, larger ones
+#: by a reduction
+ADD_ROWS = 8
+
+
+def finite_count(finite: Array) -> Array:
+    """How many of ``finite`` are true (exact, in any order). For a small batch a sum of
+    its entries read from the rewards themselves, so that every elementwise update of the
+    tracking reads them: XLA then writes the best reward, the non-finite count and the
+    mean sum in one kernel (from the reduction's count, two kernels on a GPU)."""
+    if finite.shape[0] > ADD_ROWS:
+        return finite.sum()
+    dtype = jax.eval_shape(jnp.sum, finite).dtype
+    count = finite[0].astype(dtype)
+    for k in range(1, finite.shape[0]):
+        count = count + finite[k].astype(dtype)
+    return count
+
+
 def track(carry: Carry, tally: Tally, state, fitness_state, key, population, rewards):
     """The next carry and tally after an update with ``rewards``: the best finite reward
     and its sample, the count of the others (in the carry), the mean of the finite rewards
     (summed in the tally)."""
     finite = jnp.isfinite(rewards)
     ranked = jnp.where(finite, rewards, -jnp.inf)
-    i = reductions.argmax(ranked)
+    i = jnp.argmax(ranked)
     # ``>`` implies ``any``; ``any`` is the test every ``Strategy.tell`` makes of the batch
     # (one op after XLA merges the two), read here so that XLA writes the tracking's
     # scalars in the kernel that writes the strategy's (one kernel less per update)
-    better = reductions.any_true(finite) & (ranked[i] > carry.best_reward)
+    better = jnp.any(finite) & (ranked[i] > carry.best_reward)
     # the best sample is read from the population as the fitness saw it: without the
     # barrier XLA recomputes the row from the means inside the tell's fusion, which then
     # cannot write the new means in place (one copy of the means per update on a GPU)
     population = jax.lax.optimization_barrier(population)
-    # the count from the rewards themselves: every elementwise update of the tracking reads
-    # them, so XLA writes the best reward, the non-finite count and the mean sum in one kernel
-    count = reductions.count(finite)
-    mean = reductions.total(jnp.where(finite, rewards, 0.0)) / jnp.maximum(count, 1)
+    count = finite_count(finite)
+    mean = jnp.sum(jnp.where(finite, rewards, 0.0)) / jnp.maximum(count, 1)
     return carry._replace(
         state=state, key=key, fitness_state=fitness_state,
         best_reward=jnp.where(better, ranked[i], carry.best_reward),

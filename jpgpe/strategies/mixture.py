@@ -28,7 +28,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .. import distributions as dist
-from .. import reductions, updates, validation
+from .. import updates, validation
 from .. import normalization as norm
 from ..distributions import Mixture
 from ..strategy import Strategy
@@ -206,8 +206,8 @@ class MixturePGPE(Strategy):
         factors are zero while its μ step (which needs no baseline) is taken. The best
         reward includes this batch, so m >= every reward of the update.
         """
-        baseline = jnp.where(state.num_updates == 0, reductions.mean(rewards), state.baseline)
-        best = jnp.maximum(state.best_reward, reductions.maximum(rewards))
+        baseline = jnp.where(state.num_updates == 0, rewards.mean(), state.baseline)
+        best = jnp.maximum(state.best_reward, rewards.max())
         return best, norm.reference_maximum(state.hyperparams.max_reward, best), baseline
 
     @staticmethod
@@ -215,7 +215,7 @@ class MixturePGPE(Strategy):
         """The state after an update; where ``ok`` is false the scalars stay (the caller
         guards the mixture)."""
         decay = jnp.asarray(BASELINE_DECAY, baseline.dtype)
-        fresh = dict(baseline=norm.moving_average(baseline, reductions.mean(rewards), decay),
+        fresh = dict(baseline=norm.moving_average(baseline, rewards.mean(), decay),
                      best_reward=best, num_updates=state.num_updates + 1)
         old = dict(baseline=state.baseline, best_reward=state.best_reward,
                    num_updates=state.num_updates)
