@@ -111,7 +111,7 @@ def build_parser(figure: paper.Figure, experiment: str, doc: str, module: str):
                    help="skip the search and use this ES setting")
     p.add_argument("--workers", type=cli.positive_int, default=None,
                    help="run sets run at once, in threads (default: the usable cores, at "
-                        "most 8; 1: one after another); results are the same")
+                        f"most {MAX_WORKERS}; 1: one after another); results are the same")
     p.add_argument("--compare", action="store_true",
                    help="also run evosax's PGPE and SNES (needs pip install jpgpe[compare])")
     p.add_argument("--compare-population", type=cli.positive_int, default=100,
@@ -146,15 +146,21 @@ def parse(figure: paper.Figure, experiment: str, doc: str, module: str, argv):
 # --------------------------------------------------------------------------- running
 
 
+#: the default's cap: the full reproduction runs four figure processes on one GPU host
+#: (docs/PERFORMANCE.md has the measured effect)
+MAX_WORKERS = 4
+
+
 def workers(args) -> int:
-    """Run sets run at once (``--workers``; default: the usable cores, at most 8)."""
+    """Run sets run at once (``--workers``; default: the usable cores, at most
+    :data:`MAX_WORKERS`)."""
     if args.workers:
         return args.workers
     try:
         cores = len(os.sched_getaffinity(0))
     except AttributeError:  # not Linux
         cores = os.cpu_count() or 1
-    return max(1, min(8, cores))
+    return max(1, min(MAX_WORKERS, cores))
 
 
 class RunSets:
