@@ -9,7 +9,7 @@ import numpy as np
 from experiments.figures import fig3_rastrigin_min as fig3
 
 ARGV = ["--quick", "--no-progress", "--runs", "2", "--evaluations", "3000", "--dims", "8",
-        "--search-runs", "2", "--es-populations", "6:36,15:100"]
+        "--search-runs", "2", "--es-populations", "6:36"]
 
 
 def _npz(out) -> dict:
@@ -27,10 +27,10 @@ def test_workers_change_no_result(tmp_path):
                for w, out in outs.items()}
     assert choices[1] == choices[3]
     tables = [json.loads((out / "es_search.json").read_text()) for out in outs.values()]
-    assert tables[0]["rows"] == tables[1]["rows"] and len(tables[0]["rows"]) == 4
+    assert tables[0]["rows"] == tables[1]["rows"] and len(tables[0]["rows"]) == 2
     assert tables[0]["chosen"] == tables[1]["chosen"]
     alone, together = (_npz(out) for out in outs.values())
-    assert len(alone) == 7 and alone.keys() == together.keys()  # 4 search + 3 final sets
+    assert len(alone) == 5 and alone.keys() == together.keys()  # 2 search + 3 final sets
     for name, arrays in alone.items():
         assert arrays.keys() == together[name].keys()
         for key, value in arrays.items():

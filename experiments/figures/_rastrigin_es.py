@@ -15,8 +15,8 @@ Keys: ES search setting (i, j) (population i, recombination j) uses
 ``fold_in(key, 1000 + 10 i + j)``, final run set i (SyS-MPGPE, PGPE, ES) ``fold_in(key, i)``,
 the evosax strategies ``fold_in(key, 50 + i)``.
 
-The search's run sets and the final SyS-MPGPE and PGPE run sets run at once in
-``--workers`` threads (the final ES once chosen): each is the ``jpgpe.optimize`` call it
+With ``--workers N`` the search's run sets and the final SyS-MPGPE and PGPE run sets run
+N at a time in threads (the final ES once chosen): each is the ``jpgpe.optimize`` call it
 would be alone, so its result is the same; their XLA compilations, most of a run set's
 time on a GPU at these sizes, overlap (a run set's ``wall_s`` then includes the time it
 shared the cores and the device with the others).
@@ -25,7 +25,6 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import os
 import time
 from concurrent.futures import Future, ThreadPoolExecutor
 
@@ -110,8 +109,8 @@ def build_parser(figure: paper.Figure, experiment: str, doc: str, module: str):
     p.add_argument("--es", default=None, metavar="MU:LAMBDA[:RECOMB]",
                    help="skip the search and use this ES setting")
     p.add_argument("--workers", type=cli.positive_int, default=None,
-                   help="run sets run at once, in threads (default: the usable cores, at "
-                        f"most {MAX_WORKERS}; 1: one after another); results are the same")
+                   help="run sets run at once, in threads (default 1: one after another); "
+                        "results are the same")
     p.add_argument("--compare", action="store_true",
                    help="also run evosax's PGPE and SNES (needs pip install jpgpe[compare])")
     p.add_argument("--compare-population", type=cli.positive_int, default=100,
@@ -146,21 +145,10 @@ def parse(figure: paper.Figure, experiment: str, doc: str, module: str, argv):
 # --------------------------------------------------------------------------- running
 
 
-#: the default's cap: the full reproduction runs four figure processes on one GPU host
-#: (docs/PERFORMANCE.md has the measured effect)
-MAX_WORKERS = 4
-
-
 def workers(args) -> int:
-    """Run sets run at once (``--workers``; default: the usable cores, at most
-    :data:`MAX_WORKERS`)."""
-    if args.workers:
-        return args.workers
-    try:
-        cores = len(os.sched_getaffinity(0))
-    except AttributeError:  # not Linux
-        cores = os.cpu_count() or 1
-    return max(1, min(MAX_WORKERS, cores))
+    """Run sets run at once (``--workers``, default 1: beside the other figures of the full
+    reproduction the threads slowed the whole, docs/PERFORMANCE.md)."""
+    return args.workers or 1
 
 
 class RunSets:
