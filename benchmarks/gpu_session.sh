@@ -60,12 +60,12 @@ install_rl_wheels() {  # Playground and its needs, from .whl-rl/, once per machi
 }
 
 evidence() {  # kernels, the user loop, segments, policy search, the reproduction: 7 files in $out
-  local json="$out/json" base sizes evals kev pairs reps rlreps
+  local json="$out/json" base sizes evals kev pairs reps
   mkdir -p "$json"
   base=$(ls .gpu/jpgpe-*.tar 2>/dev/null | head -n 1)
   if [ -n "${QUICK:-}" ]; then  # CPU sizes: tests/test_benchmarks.py proves the command
-    sizes="--runs 2 --dim 6 --strategies PGPE"; evals=40; kev=40; pairs=4; reps=1; rlreps=1
-  else sizes=""; evals=2000,20000,200000; kev=2000; pairs=512,4096; reps=3; rlreps=1; fi
+    sizes="--runs 2 --dim 6 --strategies PGPE"; evals=40; kev=40; pairs=4; reps=1
+  else sizes=""; evals=2000,20000,200000; kev=2000; pairs=512,4096; reps=3; fi
   T=${T_KERNELS:-60} bench kernels kernels_per_update --evals $kev $sizes --trace \
     --dump "$out/hlo" --out "$json/kernels_per_update.json"
   T=${T_LOOP:-150} bench user_loop bench_user_loop --evals $evals --repeats $reps $sizes \
@@ -73,7 +73,7 @@ evidence() {  # kernels, the user loop, segments, policy search, the reproductio
   T=${T_SEG:-60} bench segments bench_segments ${QUICK:+--quick --runs 2 --dim 6 --segments 1,2 --repeats 1} \
     --out "$json/segments.json"
   install_rl_wheels
-  T=${T_RL:-320} bench rl bench_rl --pairs $pairs --repeats $rlreps ${QUICK:+--quick --envs pendulum-analytic} \
+  T=${T_RL:-320} bench rl bench_rl --pairs $pairs --repeats 1 ${QUICK:+--quick --envs pendulum-analytic} \
     --out "$json/rl.json"
   local t0=$SECONDS
   timeout "${T_REPRO:-190}" python3 -m experiments.reproduce --no-progress --jobs "${JOBS:-4}" \
