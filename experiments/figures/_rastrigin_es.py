@@ -108,7 +108,9 @@ def build_parser(figure: paper.Figure, experiment: str, doc: str, module: str):
                         f"(default {figure.options['search_runs']})")
     p.add_argument("--es", default=None, metavar="MU:LAMBDA[:RECOMB]",
                    help="skip the search and use this ES setting")
-    p.add_argument("--workers", type=cli.positive_int, default=None,
+    # default 1: beside the other figures of the full reproduction the threads slowed the
+    # whole (docs/PERFORMANCE.md)
+    p.add_argument("--workers", type=cli.positive_int, default=1,
                    help="run sets run at once, in threads (default 1: one after another); "
                         "results are the same")
     p.add_argument("--compare", action="store_true",
@@ -143,12 +145,6 @@ def parse(figure: paper.Figure, experiment: str, doc: str, module: str, argv):
 
 
 # --------------------------------------------------------------------------- running
-
-
-def workers(args) -> int:
-    """Run sets run at once (``--workers``, default 1: beside the other figures of the full
-    reproduction the threads slowed the whole, docs/PERFORMANCE.md)."""
-    return args.workers or 1
 
 
 class RunSets:
@@ -315,7 +311,7 @@ def run_all(args, figure, ctx) -> tuple[list, tuple, dict, list]:
     """The search and the final run sets: ``(search rows, ES choice, curves by label,
     summary rows)``. The search's run sets and the final SyS-MPGPE and PGPE run sets (which
     need no choice) start at once, the final ES once the search has chosen it."""
-    with thread_pool(workers(args)) as pool:
+    with thread_pool(args.workers) as pool:
         sets = RunSets(args, figure, ctx, pool)
         searching = [] if args.fixed_es else submit_search(sets)
         started = submit_final(sets, final_strategies(args, figure))

@@ -147,11 +147,6 @@ def open_tally(carry: Carry) -> Tally:
     return Tally(zero, zero)
 
 
-def close_tally(carry: Carry, tally: Tally) -> tuple[Carry, Array, Array]:
-    """The carry, the sum of the chunk's updates' mean rewards, its first centre reward."""
-    return carry, tally.mean_sum, tally.first_center
-
-
 #: batches up to this size count their finite rewards by elementwise adds, larger ones
 #: by a reduction
 ADD_ROWS = 8
@@ -230,8 +225,9 @@ def make_chunk(strategy: Strategy, fitness_fn, sign: float, layout=None, unroll:
                                length=base, unroll=unroll)
         if longer:
             pair = jax.lax.cond(length > base, lambda p: update(p, base)[0], lambda p: p, pair)
-        carry, total, first_center = close_tally(*pair)
-        return carry, (total / length, first_center if in_batch else value(carry))
+        carry, tally = pair
+        return carry, (tally.mean_sum / length,
+                       tally.first_center if in_batch else value(carry))
 
     return chunk
 

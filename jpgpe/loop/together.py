@@ -68,7 +68,6 @@ def _joint_chunk(strategies, fit: fitness.Fitness, sign: float, counts, unroll: 
             rows, keys)
 
     open_tallies = jax.vmap(steps.open_tally)
-    close_tallies = jax.vmap(steps.close_tally)
 
     def update(pair, _):
         carries, tallies = pair
@@ -84,8 +83,7 @@ def _joint_chunk(strategies, fit: fitness.Fitness, sign: float, counts, unroll: 
         pair, _ = jax.lax.scan(update, pair, None, length=base, unroll=unroll)
         if longer:
             pair = jax.lax.cond(length > base, lambda p: update(p, None)[0], lambda p: p, pair)
-        closed = [close_tallies(c, t) for c, t in zip(*pair)]
-        carries, totals = tuple(c[0] for c in closed), [c[1] for c in closed]
+        carries, totals = pair[0], [t.mean_sum for t in pair[1]]
         centers = jnp.concatenate([jax.vmap(s.center)(c.state)[:, None]
                                    for s, c in zip(strategies, carries)])
         values = evaluate(centers, jnp.concatenate([c.key for c in carries]), 2)[:, 0]
