@@ -149,9 +149,9 @@ def programs_of(name: str, evals: int, runs: int, dim: int, key, unroll: int = 1
 
 
 # -- the profiler trace ---------------------------------------------------------------------
-def device_kernels(trace_dir: str) -> dict | None:
-    """``{kernel name: [count, total µs]}`` of the device events in a perfetto trace, or
-    None if the trace has no device (GPU) process."""
+def trace_events(trace_dir: str):
+    """``(events, device pids)`` of the newest perfetto trace under ``trace_dir``, or None
+    if it has no device (GPU) process."""
     files = glob.glob(os.path.join(trace_dir, "**", "*.trace.json.gz"), recursive=True)
     if not files:
         return None
@@ -159,14 +159,42 @@ def device_kernels(trace_dir: str) -> dict | None:
         events = json.load(f)["traceEvents"]
     device = {e["pid"] for e in events if e.get("ph") == "M" and e.get("name") == "process_name"
               and "/device:GPU" in str(e.get("args", {}).get("name", ""))}
-    if not device:
-        return None
+    return (events, device) if device else None
+
+
+def device_kernels(events, device) -> dict:
+    """``{kernel name: [count, total µs]}`` of the device events."""
     out = collections.defaultdict(lambda: [0, 0.0])
     for e in events:
         if e.get("ph") == "X" and e.get("pid") in device:
             out[e["name"]][0] += 1
             out[e["name"]][1] += float(e.get("dur", 0.0))
     return out
+
+
+def timeline(events, device, top: int = 25) -> dict:
+    """When the device worked: the span from its first kernel's start to its last one's
+    end, the time it was idle inside that span (and in gaps over 10 µs), and the host
+    events (XLA thunks, dispatches) with the most total time."""
+    spans = sorted((float(e["ts"]), float(e["ts"]) + float(e.get("dur", 0.0)))
+                   for e in events if e.get("ph") == "X" and e.get("pid") in device)
+    idle, long_gaps, long_total, end = 0.0, 0, 0.0, spans[0][1]
+    for start, stop in spans[1:]:
+        gap = start - end
+        if gap > 0:
+            idle += gap
+            if gap > 10.0:
+                long_gaps, long_total = long_gaps + 1, long_total + gap
+        end = max(end, stop)
+    host = collections.defaultdict(lambda: [0, 0.0])
+    for e in events:
+        if e.get("ph") == "X" and e.get("pid") not in device:
+            host[e["name"]][0] += 1
+            host[e["name"]][1] += float(e.get("dur", 0.0))
+    ranked = sorted(host.items(), key=lambda kv: -kv[1][1])[:top]
+    return {"span_us": end - spans[0][0], "idle_us": idle, "gaps_over_10us": long_gaps,
+            "gaps_over_10us_total_us": long_total,
+            "host": {k: [c, round(t, 1)] for k, (c, t) in ranked}}
 
 
 def traced(call, updates: int) -> dict | None:
@@ -176,14 +204,16 @@ def traced(call, updates: int) -> dict | None:
     with tempfile.TemporaryDirectory() as d:
         with jax.profiler.trace(d, create_perfetto_trace=True):
             jax.block_until_ready(call())
-        kernels = device_kernels(d)
-    if kernels is None:
+        found = trace_events(d)
+    if found is None:
         return None
+    kernels = device_kernels(*found)
     total = sum(c for c, _ in kernels.values())
     busy = sum(t for _, t in kernels.values())
     top = sorted(kernels.items(), key=lambda kv: -kv[1][0])
     return {"kernels_per_update": total / updates, "busy_us_per_update": busy / updates,
-            "kernels": {k: [c / updates, t / max(c, 1)] for k, (c, t) in top}}
+            "kernels": {k: [c / updates, t / max(c, 1)] for k, (c, t) in top},
+            "timeline": timeline(*found)}
 
 
 def main(argv=None):
@@ -219,7 +249,8 @@ def main(argv=None):
                 tr = traced(call, total_updates)
                 if tr is not None:
                     row.update(trace_per_update=tr["kernels_per_update"],
-                               busy_us_per_update=tr["busy_us_per_update"], trace=tr["kernels"])
+                               busy_us_per_update=tr["busy_us_per_update"], trace=tr["kernels"],
+                               timeline=tr["timeline"])
             rows.append(row)
             traced_text = (f", {row['trace_per_update']:.2f} traced, "
                            f"{row['busy_us_per_update']:.2f} µs busy"
@@ -228,6 +259,12 @@ def main(argv=None):
                   + traced_text, flush=True)
             for k, (n, us) in list(row.get("trace", {}).items())[:30]:
                 print(f"   {n:6.2f}/update {us:7.2f} us  {k}")
+            if "timeline" in row:
+                t = row["timeline"]
+                print(f"   device span {t['span_us']:.0f} us, idle {t['idle_us']:.0f} us "
+                      f"({t['gaps_over_10us']} gaps > 10 us: {t['gaps_over_10us_total_us']:.0f} us)")
+                for k, (n, us) in list(t["host"].items())[:12]:
+                    print(f"   host {n:6d} x {us:9.1f} us  {k[:70]}")
     path = common.write_json("kernels_per_update", {
         "config": {"evals": args.evals, "runs": args.runs, "dim": args.dim,
                    "unroll": args.unroll}, "rows": rows},

@@ -240,6 +240,23 @@ def test_an_instruction_with_a_nested_tuple_result_is_a_kernel():
     assert kpu.static_count(hlo) == {"kernels": 2.0, "unknown_trip_loops": 0}
 
 
+def test_the_trace_timeline_counts_the_device_idle_gaps():
+    """kernels_per_update's timeline: the device span runs from the first kernel's start
+    to the last one's end; idle time is what no kernel covers inside it (overlaps count
+    once); host events are ranked by their total time."""
+    from benchmarks import kernels_per_update as kpu
+
+    dev = [dict(ph="X", pid=1, name="k", ts=t, dur=d) for t, d in
+           ((0, 5), (3, 4), (20, 2), (22.5, 1))]  # covered 0-7, 20-22, 22.5-23.5
+    host = [dict(ph="X", pid=2, name="a", ts=0, dur=3), dict(ph="X", pid=2, name="b", ts=0, dur=9),
+            dict(ph="X", pid=2, name="a", ts=5, dur=8)]
+    t = kpu.timeline(dev + host, {1})
+    assert t["span_us"] == 23.5 and t["idle_us"] == 13.5
+    assert (t["gaps_over_10us"], t["gaps_over_10us_total_us"]) == (1, 13.0)
+    assert list(t["host"].items()) == [("a", [2, 11.0]), ("b", [1, 9.0])]
+    assert dict(kpu.device_kernels(dev + host, {1})) == {"k": [4, 12.0]}
+
+
 def test_the_gpu_evidence_command_runs_on_the_cpu(tmp_path):
     """``QUICK=1 bash benchmarks/gpu_session.sh evidence`` (CPU sizes, PGPE) brings back the 7
     files a remote GPU machine returns (at most 8), the JSON of every part in evidence.tgz; its
