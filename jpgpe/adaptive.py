@@ -113,15 +113,15 @@ class AdaptivePi(Wrapper):
         state = self.inner.init(key, _start(hp), mean)
         return AdaptiveState(**state._asdict(), last_pi_step=jnp.zeros_like(state.mixture.weights))
 
-    def _guarded_tell(self, state: AdaptiveState, ask_state, rewards, ok) -> AdaptiveState:
+    def _guarded_tell(self, state: AdaptiveState, ask_state, batch) -> AdaptiveState:
         """The inner update with the α_π in force, then α_π adapted from its π step; where
-        ``ok`` is false (no finite reward) the whole state stays."""
-        new = self.inner._guarded_tell(state, ask_state, rewards, ok)
+        no reward of ``batch`` was finite the whole state stays."""
+        new = self.inner._guarded_tell(state, ask_state, batch)
         step = new.mixture.weights - state.mixture.weights
         hp = new.hyperparams
         lr_pi = next_lr_pi(hp.lr_pi, hp.lr_sigma, state.last_pi_step, step)
         adapted = new._replace(hyperparams=hp._replace(lr_pi=lr_pi), last_pi_step=step)
-        return tree_select(ok, adapted, state)
+        return tree_select(batch.any_finite, adapted, state)
 
 
 def adaptive_pi(strategy: Strategy) -> AdaptivePi:

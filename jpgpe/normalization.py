@@ -8,19 +8,42 @@ Non-finite reward policy (every strategy's ``tell`` applies it):
 """
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import jax
 import jax.numpy as jnp
 
 Array = jax.Array
 
 
-def replace_nonfinite(rewards: Array) -> tuple[Array, Array]:
-    """Apply the non-finite policy. Returns ``(clean_rewards, any_finite)``."""
+class Batch(NamedTuple):
+    """One update's rewards under the non-finite policy, with the statistics the updates
+    read: the largest and the mean of the cleaned rewards."""
+
+    rewards: Array
+    any_finite: Array
+    max: Array
+    mean: Array
+
+
+def clean_batch(rewards: Array) -> Batch:
+    """Apply the non-finite policy to a ``(P,)`` batch and take its statistics.
+
+    Every reduction reads the raw rewards (none reads the cleaned ones, which depend on a
+    reduction), so that XLA computes them in one pass: a GPU runs one reduction kernel
+    where reducing the cleaned rewards again ran a second. The statistics equal those of
+    the cleaned batch: its largest entry is the largest finite reward (a replaced entry
+    is the smallest), its sum the finite rewards' sum plus one smallest per replaced one.
+    """
     finite = jnp.isfinite(rewards)
-    worst = jnp.min(jnp.where(finite, rewards, jnp.inf))
     any_finite = jnp.any(finite)
-    clean = jnp.where(finite, rewards, jnp.where(any_finite, worst, 0.0))
-    return clean, any_finite
+    fill = jnp.where(any_finite, jnp.min(jnp.where(finite, rewards, jnp.inf)), 0.0)
+    clean = jnp.where(finite, rewards, fill)
+    largest = jnp.where(any_finite, jnp.max(jnp.where(finite, rewards, -jnp.inf)), 0.0)
+    total = jnp.sum(jnp.where(finite, rewards, 0.0))
+    replaced = rewards.shape[0] - jnp.sum(finite)
+    total = jnp.where(replaced == 0, total, total + replaced.astype(rewards.dtype) * fill)
+    return Batch(clean, any_finite, largest, total / rewards.shape[0])
 
 
 def reference_maximum(max_reward: Array, best_seen: Array) -> Array:

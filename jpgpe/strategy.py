@@ -89,12 +89,13 @@ class Strategy(abc.ABC):
         Returns:
           The new state.
         """
-        rewards, any_finite = normalization.replace_nonfinite(self._check_rewards(rewards))
-        return self._guarded_tell(state, ask_state, rewards, any_finite)
+        return self._guarded_tell(state, ask_state,
+                                  normalization.clean_batch(self._check_rewards(rewards)))
 
-    def _guarded_tell(self, state, ask_state, rewards, any_finite):
-        """The new state, or ``state`` itself where ``any_finite`` is false."""
-        return tree_select(any_finite, self._tell(state, ask_state, rewards), state)
+    def _guarded_tell(self, state, ask_state, batch: normalization.Batch):
+        """The new state from the cleaned ``batch``, or ``state`` itself where none of its
+        rewards was finite."""
+        return tree_select(batch.any_finite, self._tell(state, ask_state, batch.rewards), state)
 
     def _tell(self, state, ask_state, rewards):  # pragma: no cover - overridden
         raise NotImplementedError
@@ -214,8 +215,8 @@ class Wrapper(Strategy):
     def ask_state_axes(self, ask_state):
         return self.inner.ask_state_axes(ask_state)
 
-    def _guarded_tell(self, state, ask_state, rewards, any_finite):
-        return self.inner._guarded_tell(state, ask_state, rewards, any_finite)
+    def _guarded_tell(self, state, ask_state, batch):
+        return self.inner._guarded_tell(state, ask_state, batch)
 
     def __getattr__(self, name):
         if name.startswith("__") or name in type(self).__dataclass_fields__:

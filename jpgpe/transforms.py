@@ -88,14 +88,14 @@ class Transformed(Wrapper):
                 raise TypeError(f"a transform needs an apply(mixture, strategy) method, got {t!r}")
         object.__setattr__(self, "transforms", tuple(self.transforms))
 
-    def _guarded_tell(self, state, ask_state, rewards, ok):
+    def _guarded_tell(self, state, ask_state, batch):
         """The inner update, then each transform on the new mixture (where a reward was
         finite; otherwise the state stays, as in every ``tell``)."""
-        new = self.inner._guarded_tell(state, ask_state, rewards, ok)
+        new = self.inner._guarded_tell(state, ask_state, batch)
         mixture = new.mixture
         for t in self.transforms:
             mixture = t.apply(mixture, self.inner)
-        return new._replace(mixture=tree_select(ok, mixture, new.mixture))
+        return new._replace(mixture=tree_select(batch.any_finite, mixture, new.mixture))
 
 
 def chain(strategy: Strategy, *transforms) -> Strategy:

@@ -342,11 +342,48 @@ def test_safe_ratio_reference_maximum_and_moving_average():
         assert float(norm.reference_maximum(2.0, 7.0)) == 2.0
         assert float(norm.moving_average(10.0, 0.0, 0.9)) == pytest.approx(9.0, rel=1e-15)
         assert float(norm.moving_average(10.0, 20.0, 0.25)) == pytest.approx(17.5, rel=1e-15)
-        clean, ok = norm.replace_nonfinite(jnp.array([3.0, jnp.nan, -1.0, jnp.inf, -jnp.inf]))
+        clean, ok, _, _ = norm.clean_batch(jnp.array([3.0, jnp.nan, -1.0, jnp.inf, -jnp.inf]))
         np.testing.assert_array_equal(clean, [3.0, -1.0, -1.0, -1.0, -1.0])
         assert bool(ok)
-        clean, ok = norm.replace_nonfinite(jnp.array([jnp.nan, jnp.inf]))
+        clean, ok, _, _ = norm.clean_batch(jnp.array([jnp.nan, jnp.inf]))
         assert not bool(ok) and np.all(np.isfinite(np.asarray(clean)))
+
+
+@pytest.mark.parametrize("raw", [
+    [3.0, 1.5], [3.0, jnp.nan], [jnp.inf, -2.0], [jnp.nan, jnp.inf],
+    [3.0, jnp.nan, -1.0, jnp.inf, -jnp.inf, 0.25], [-0.5, -0.5, -0.5], [7.0]])
+def test_a_batch_s_statistics_are_those_of_its_cleaned_rewards(raw):
+    """clean_batch's largest and mean reward are those of the cleaned rewards (each
+    non-finite one replaced by the smallest finite one, all 0 if none is finite), exactly
+    where every reward is finite and for pairs, within rounding otherwise."""
+    with x64():
+        b = norm.clean_batch(jnp.array(raw))
+        finite = np.isfinite(raw)
+        fill = np.min(np.asarray(raw)[finite]) if finite.any() else 0.0
+        clean = np.where(finite, raw, fill)
+        np.testing.assert_array_equal(b.rewards, clean)
+        assert bool(b.any_finite) == bool(finite.any())
+        assert float(b.max) == clean.max()
+        exact = finite.all() or len(raw) <= 2
+        assert float(b.mean) == pytest.approx(clean.mean(), rel=0 if exact else 1e-15)
+
+
+def test_a_batch_s_reductions_read_only_the_raw_rewards():
+    """Every reduction of clean_batch reads the rewards through elementwise operations
+    only, never another reduction's result: on a GPU XLA then computes all of them in one
+    kernel (reducing the cleaned rewards again was a second kernel per update)."""
+    from jax.extend.core import Literal
+
+    jaxpr = jax.make_jaxpr(norm.clean_batch)(jnp.ones(4)).jaxpr
+    reduced = set()  # variables that depend on a reduction's result
+    for eqn in jaxpr.eqns:
+        inputs = {v for v in eqn.invars if not isinstance(v, Literal)}
+        if eqn.primitive.name.startswith(("reduce_", "argm")):
+            assert not inputs & reduced, f"{eqn.primitive.name} reads a reduction's result"
+            reduced.update(eqn.outvars)
+        elif inputs & reduced:
+            reduced.update(eqn.outvars)
+    assert len([e for e in jaxpr.eqns if e.primitive.name.startswith("reduce_")]) >= 4
 
 
 @pytest.mark.parametrize("dense", [False, True])

@@ -74,22 +74,22 @@ class Reading:
         super()._check_hyperparam_values(hp)
         validation.in_unit_interval("max_reward_decay", hp.max_reward_decay, closed_right=True)
 
-    def _reward_statistics(self, state, rewards):
+    def _reward_statistics(self, state, batch):
         """``(running maximum, m, baseline b for this update)`` under this reading."""
-        baseline = jnp.where(state.num_updates == 0, rewards.mean(), state.baseline)
+        baseline = jnp.where(state.num_updates == 0, batch.mean, state.baseline)
         if self.baseline_timing == "before":  # this batch enters b before the factors use it
-            baseline = norm.moving_average(baseline, rewards.mean(),
+            baseline = norm.moving_average(baseline, batch.mean,
                                            jnp.asarray(BASELINE_DECAY, baseline.dtype))
         hp = state.hyperparams
-        best = running_maximum(state.best_reward, rewards.max(), baseline, hp.max_reward_decay)
+        best = running_maximum(state.best_reward, batch.max, baseline, hp.max_reward_decay)
         return best, norm.reference_maximum(hp.max_reward, best), baseline
 
-    def _next_state(self, state, mixture, rewards, baseline, best, ok):
-        new = super()._next_state(state, mixture, rewards, baseline, best, ok)
+    def _next_state(self, state, mixture, batch, baseline, best):
+        new = super()._next_state(state, mixture, batch, baseline, best)
         if self.baseline_timing == "after":
             return new
-        # "before": b already took this batch in; where ok is false it stays
-        return new._replace(baseline=jnp.where(ok, baseline, state.baseline))
+        # "before": b already took this batch in; where no reward was finite it stays
+        return new._replace(baseline=jnp.where(batch.any_finite, baseline, state.baseline))
 
 
 @dataclasses.dataclass(frozen=True, repr=False)

@@ -64,13 +64,14 @@ class MPGPE(MixturePGPE):
         samples, _ = dist.sample(key, state.mixture, self.num_samples)
         return samples, BaselineAsk(samples)
 
-    def _guarded_tell(self, state: MixtureState, ask: BaselineAsk, rewards: Array, ok):
-        """One update (Eq. 11, 12, 17); where ``ok`` is false the state stays."""
+    def _guarded_tell(self, state: MixtureState, ask: BaselineAsk, batch: norm.Batch):
+        """One update (Eq. 11, 12, 17); where no reward of ``batch`` is finite the state stays."""
         hp = state.hyperparams
-        best, m, baseline = self._reward_statistics(state, rewards)
-        grads = self._gradient(state.mixture, ask.samples, rewards, baseline, m, hp)
-        mixture = updates.dense_update(state.mixture, grads, self._step_sizes(hp), ok)
-        return self._next_state(state, mixture, rewards, baseline, best, ok)
+        best, m, baseline = self._reward_statistics(state, batch)
+        grads = self._gradient(state.mixture, ask.samples, batch.rewards, baseline, m, hp)
+        mixture = updates.dense_update(state.mixture, grads, self._step_sizes(hp),
+                                       batch.any_finite)
+        return self._next_state(state, mixture, batch, baseline, best)
 
     def _gradient(self, mixture, theta, rewards, baseline, m, hp) -> dict:
         """ĝ from single samples against the baseline (Eq. 11, 12, 17), ``(K, n)`` per group."""

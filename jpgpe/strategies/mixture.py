@@ -199,27 +199,29 @@ class MixturePGPE(Strategy):
         return {"means": hp.lr_mu, "stds": hp.lr_sigma, "weights": hp.lr_pi}
 
     @staticmethod
-    def _reward_statistics(state: MixtureState, rewards: Array):
+    def _reward_statistics(state: MixtureState, batch: norm.Batch):
         """``(best reward seen, m of Sec. II-G, baseline b for this update)``.
 
         The first update has no history: its baseline is this batch's mean, so its σ/π
         factors are zero while its μ step (which needs no baseline) is taken. The best
         reward includes this batch, so m >= every reward of the update.
         """
-        baseline = jnp.where(state.num_updates == 0, rewards.mean(), state.baseline)
-        best = jnp.maximum(state.best_reward, rewards.max())
+        baseline = jnp.where(state.num_updates == 0, batch.mean, state.baseline)
+        best = jnp.maximum(state.best_reward, batch.max)
         return best, norm.reference_maximum(state.hyperparams.max_reward, best), baseline
 
     @staticmethod
-    def _next_state(state: MixtureState, mixture, rewards, baseline, best, ok) -> MixtureState:
-        """The state after an update; where ``ok`` is false the scalars stay (the caller
-        guards the mixture)."""
+    def _next_state(state: MixtureState, mixture, batch: norm.Batch, baseline,
+                    best) -> MixtureState:
+        """The state after an update; where no reward of ``batch`` was finite the scalars
+        stay (the caller guards the mixture)."""
         decay = jnp.asarray(BASELINE_DECAY, baseline.dtype)
-        fresh = dict(baseline=norm.moving_average(baseline, rewards.mean(), decay),
+        fresh = dict(baseline=norm.moving_average(baseline, batch.mean, decay),
                      best_reward=best, num_updates=state.num_updates + 1)
         old = dict(baseline=state.baseline, best_reward=state.best_reward,
                    num_updates=state.num_updates)
-        return state._replace(mixture=mixture, **updates.tree_select(ok, fresh, old))
+        return state._replace(mixture=mixture,
+                              **updates.tree_select(batch.any_finite, fresh, old))
 
     def _spread_factor(self, factor):
         return jnp.where(factor > 0, factor, 0.0) if self.sigma_positive_only else factor

@@ -90,11 +90,11 @@ class SysMPGPE(MixturePGPE):
         population = (centers[None] + signs * eps[None]).reshape(-1, eps.shape[-1])
         return population, SymmetricAsk(eps, comps, chosen)
 
-    def _guarded_tell(self, state: MixtureState, ask: SymmetricAsk, rewards: Array, ok):
-        """One update (Eq. 14-16); where ``ok`` is false (no finite reward) the state stays."""
-        hp = state.hyperparams
-        best, m, baseline = self._reward_statistics(state, rewards)
-        per_pair = self._pair_gradients(ask, rewards, baseline, m, hp)
+    def _guarded_tell(self, state: MixtureState, ask: SymmetricAsk, batch: norm.Batch):
+        """One update (Eq. 14-16); where no reward of ``batch`` is finite the state stays."""
+        hp, ok = state.hyperparams, batch.any_finite
+        best, m, baseline = self._reward_statistics(state, batch)
+        per_pair = self._pair_gradients(ask, batch.rewards, baseline, m, hp)
         lr = self._step_sizes(hp)
         if self.fused:
             mixture = self._fused_update(state.mixture, ask, per_pair, lr, ok)
@@ -102,7 +102,7 @@ class SysMPGPE(MixturePGPE):
             mask = dist.component_mask(ask.components, self.num_components)
             mixture = updates.dense_update(
                 state.mixture, self._average_into_components(mask, per_pair), lr, ok)
-        return self._next_state(state, mixture, rewards, baseline, best, ok)
+        return self._next_state(state, mixture, batch, baseline, best)
 
     def _pair_gradients(self, ask: SymmetricAsk, rewards, baseline, m, hp) -> dict:
         """Per-pair ĝ of the chosen components (Eq. 13-16): ``{"means", "stds", "weights"}``,
