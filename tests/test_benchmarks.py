@@ -207,6 +207,30 @@ def test_one_word_sampler_of_microbench_draws_the_mixture():
             assert abs(zj.mean()) < 5 * se and abs(zj.std() - 1) < 5 * se * 0.75, (i, j)
 
 
+def test_the_counter_key_loop_keys_update_t_with_fold_in_t():
+    """bench_step_variants' counter-key loop is the bare step with update t asked with
+    ``fold_in(key, t)``: three updates equal three steps driven by hand."""
+    from benchmarks import bench_step_variants as bsv
+    from jpgpe.loop import steps
+
+    s = common.strategy("PGPE", 4)
+    state, key = s.init(jax.random.key(1)), jax.random.key(2)
+    step = steps.ask_evaluate_tell(s, rastrigin)
+    by_hand = state
+    for t in range(3):
+        by_hand = step(by_hand, jax.random.fold_in(key, t))[0]
+    looped = jax.jit(bsv.counter_key_loop(s, rastrigin, 3))(state, key)
+    for a, b in zip(jax.tree.leaves(looped), jax.tree.leaves(by_hand)):
+        np.testing.assert_allclose(a, b, rtol=1e-6)
+
+
+def test_step_variants_count_every_variant(tmp_path):
+    data = _bench(tmp_path, "bench_step_variants", "--quick", "--strategies", "PGPE")
+    variants = {(r["kind"], r["variant"]) for r in data["rows"]}
+    assert {("keys", "split"), ("keys", "fold_in"), ("fitness", "sum_of_squares")} <= variants
+    assert all(r["kernels_per_update"] > 0 and r["median_s"] > 0 for r in data["rows"])
+
+
 def test_the_static_kernel_count_reads_loops_and_their_trip_counts():
     """kernels_per_update counts launches: a loop body times its known trip count, free
     instructions (parameters, tuples, bitcasts) not at all; a jitted scan of 1000 steps of
