@@ -107,18 +107,13 @@ class SysMPGPE(MixturePGPE):
     def _pair_gradients(self, ask: SymmetricAsk, rewards, baseline, m, hp) -> dict:
         """Per-pair ĝ of the chosen components (Eq. 13-16): ``{"means", "stds", "weights"}``,
         each ``(P, n)``: pair p's contribution to the component it chose for each parameter."""
-        if self.num_pairs == 1:
-            r_plus, r_minus = rewards[0], rewards[1]
-            col = lambda f: f  # noqa: E731
-        else:
-            r_plus, r_minus = jnp.split(rewards, 2)
-            col = lambda f: f[:, None]  # noqa: E731
+        r_plus, r_minus = jnp.split(rewards, 2)
         f_mu, f_spread = norm.symmetric_factors(r_plus, r_minus, baseline, m, hp.min_factor)
         eps, std = ask.perturbations, ask.chosen.stds
         return {
-            "means": col(f_mu) * eps,  # Eq. 14 / 16 (the σ² of Eq. 13 cancels with α σ²)
-            "stds": col(self._spread_factor(f_spread)) * (eps**2 - std**2) / std,  # Eq. 15/16
-            "weights": jnp.broadcast_to(col(f_spread), eps.shape),  # Eq. 15/16, l_ik = 1
+            "means": f_mu[:, None] * eps,  # Eq. 14 / 16 (the σ² of Eq. 13 cancels with α σ²)
+            "stds": self._spread_factor(f_spread)[:, None] * (eps**2 - std**2) / std,  # Eq. 15/16
+            "weights": jnp.broadcast_to(f_spread[:, None], eps.shape),  # Eq. 15/16, l_ik = 1
         }
 
     def _average_into_components(self, mask, per_pair: dict) -> dict:
