@@ -69,8 +69,7 @@ def build(strategy, fitness_fn: Callable, sign: float, shard, num_runs: int,
         chunk = steps.make_chunk(strategy, fit, sign, layout, unroll, base, longer)
         in_batch = steps.center_in_batch(fit, layout)
         run = steps.make_segment(chunk, size,
-                                 steps.center_value(strategy, fit, sign) if in_batch else None,
-                                 steps.center_value(strategy, fit, sign))
+                                 steps.center_value(strategy, fit, sign) if in_batch else None)
         return jax.vmap(run, in_axes=(0, 0, None, None, None))(carry, curves, start, lengths,
                                                                last)
 

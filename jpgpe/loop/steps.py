@@ -227,36 +227,32 @@ def make_chunk(strategy: Strategy, fitness_fn, sign: float, layout=None, unroll:
             pair = jax.lax.cond(length > base, lambda p: update(p, base)[0], lambda p: p, pair)
         carry, tally = pair
         return carry, (tally.mean_sum / length,
-                       tally.first_center if in_batch else None)
+                       tally.first_center if in_batch else value(carry))
 
     return chunk
 
 
-def make_segment(chunk: Callable, size: int, end_value: Callable | None = None,
-                 value: Callable | None = None) -> Callable:
-    """(experiment) non-in-batch: point k-1 written at the start of iteration k."""
+def make_segment(chunk: Callable, size: int, end_value: Callable | None = None) -> Callable:
+    """``segment(carry, curves, start, lengths, last) -> (carry, curves)`` for one run.
+
+    Runs the ``size`` chunks ``start .. start + size - 1`` of ``lengths`` updates (``start``,
+    ``lengths`` and ``last`` traced, so one compilation serves every segment) in a
+    ``lax.scan`` and writes their log points into columns ``start ..`` of ``curves``
+    (:class:`results.Curves`). With ``end_value`` (a chunk that reports the centre before
+    it), the centre value of point k is that of chunk k + 1, written by the segment that
+    runs it; the last point's comes from ``end_value(carry)``, evaluated only where
+    ``last`` (the call's last segment).
+    """
     def body(carry, length):
         carry, (mean, center_value) = chunk(carry, length)
         return carry, jnp.stack([mean, center_value, carry.best_reward])  # one write, not 3
 
-    def shifted(state, length):
-        carry, prev_mean, prev_best = state
-        point = jnp.stack([prev_mean, value(carry), prev_best])
-        carry, (mean, _) = chunk(carry, length)
-        return (carry, mean, carry.best_reward), point
-
     def segment(carry: Carry, curves, start, lengths, last):
-        if end_value is None:
-            nan = jnp.full((), jnp.nan, carry.best_reward.dtype)
-            (carry, mean, best), points = jax.lax.scan(shifted, (carry, nan, nan), lengths,
-                                                       length=size)
-            final = jnp.stack([mean, value(carry), best])
-            points = jnp.concatenate([points[1:], final[None]])
-            mean, center, best = points.T
-            return carry, results.write_points(curves, start, mean, center, best)
         carry, points = jax.lax.scan(body, carry, lengths, length=size)
         mean, center, best = points.T
         curves = results.write_points(curves, start, mean, center, best)
+        if end_value is None:
+            return carry, curves
         return carry, results.shift_centers(curves, start, center, jax.lax.cond(
             last, end_value, lambda c: jnp.full((), jnp.nan, best.dtype), carry), last)
 
