@@ -26,6 +26,7 @@ def lowered_segments(count: int, dim: int, runs: int, offset: int) -> list:
     import numpy as np
 
     import jpgpe
+    from jpgpe import platforms
     from jpgpe.loop import checks, programs
     from jpgpe.loop.optimize import first_carry
     from jpgpe.tasks.rastrigin import rastrigin
@@ -39,8 +40,9 @@ def lowered_segments(count: int, dim: int, runs: int, offset: int) -> list:
         progs = programs.build(strategy, rastrigin, 1.0, None, runs, 1)
         hp = checks.per_run_hyperparams(strategy, None, runs)
         carry, curves = first_carry(progs, strategy, jax.random.key(0), runs, hp, 200, None, 1.0)
-        out.append(progs.segment.lower(10, False, 10, carry, curves, np.int32(0),
-                                       np.full(10, 10, np.int32), np.bool_(False)))
+        with platforms.cpu_lowerings():  # as optimize lowers its loop
+            out.append(progs.segment.lower(10, False, 10, carry, curves, np.int32(0),
+                                           np.full(10, 10, np.int32), np.bool_(False)))
     return out
 
 

@@ -2,11 +2,15 @@
 
 The bare step loop (:func:`jpgpe.loop.steps.bare_loop`, 200-D, 100 vmapped runs, one pair)
 with one thing changed at a time, each compiled and read as kernels per update (the
-static count of :mod:`benchmarks.kernels_per_update`) and timed per call (median):
+static count of :mod:`benchmarks.kernels_per_update`) and timed per call (median; all
+variants of a strategy and budget interleaved, ``speed_over_jpgpe`` the per-repeat ratio of
+jpgpe's own loop's time to the variant's):
 
 * ``keys``: the loop key split every update (jpgpe's loop) or each update's key made as
   ``fold_in(key, t)`` from the run's key and the update's index (no key in the carry).
   The second gives every run other random numbers: a different, equally valid stream.
+* ``lowering``: the loop compiled with JAX's own CPU rule for threefry (a loop of rounds
+  per draw) instead of jpgpe's (:func:`jpgpe.platforms.cpu_lowerings`; the same bits).
 * ``fitness``: Rastrigin as jpgpe writes it; with ``floor(x + 1/2)`` for ``round(x)``;
   with ``jnp.cos`` (:func:`jpgpe.tasks.rastrigin.rastrigin_reference`); unclipped; and
   the sum of squares: which parts of the fitness keep its elementwise work out of the
@@ -16,6 +20,8 @@ static count of :mod:`benchmarks.kernels_per_update`) and timed per call (median
     python -m benchmarks.bench_step_variants --quick     # CPU smoke size
 """
 from __future__ import annotations
+
+import contextlib
 
 import numpy as np
 
@@ -66,7 +72,8 @@ def loops(strategy, updates: int) -> dict:
     from jpgpe.tasks.rastrigin import rastrigin
 
     out = {("keys", "split"): steps.bare_loop(strategy, rastrigin, updates),
-           ("keys", "fold_in"): counter_key_loop(strategy, rastrigin, updates)}
+           ("keys", "fold_in"): counter_key_loop(strategy, rastrigin, updates),
+           ("lowering", "jax_cpu_rule"): steps.bare_loop(strategy, rastrigin, updates)}
     for name, fit in fitness_variants().items():
         out[("fitness", name)] = steps.bare_loop(strategy, fit, updates)
     return out
@@ -76,18 +83,26 @@ def measure(name: str, evals: int, args) -> list[dict]:
     import jax
 
     from benchmarks import kernels_per_update as kpu
+    from jpgpe import platforms
 
     s = common.strategy(name, args.dim)
     updates = evals // s.population_size
     states, keys = common.init_states(s, jax.random.key(args.seed), args.runs)
-    rows = []
+    rows, calls = [], {}
     for (kind, variant), run in loops(s, updates).items():
-        compiled, compile_s = common.compile_jit(jax.vmap(run), states, keys)
-        kernels = kpu.static_count(compiled.as_text())["kernels"] / updates
-        timed = common.interleaved({"call": lambda: compiled(states, keys)}, args.repeats)
+        lowerings = (contextlib.nullcontext() if kind == "lowering"
+                     else platforms.cpu_lowerings())  # as optimize compiles its loop
+        with lowerings:
+            compiled, compile_s = common.compile_jit(jax.vmap(run), states, keys)
+        calls[variant] = lambda compiled=compiled: compiled(states, keys)
         rows.append({"strategy": name, "evals_per_run": evals, "kind": kind,
-                     "variant": variant, "kernels_per_update": kernels,
-                     "compile_s": compile_s, **timed["call"]})
+                     "variant": variant, "compile_s": compile_s,
+                     "kernels_per_update": kpu.static_count(compiled.as_text())["kernels"]
+                     / updates})
+    timed = common.interleaved(calls, args.repeats)  # every variant side by side
+    for row in rows:
+        row.update(timed[row["variant"]], speed_over_jpgpe=common.paired_ratio(
+            timed["split"]["all_s"], timed[row["variant"]]["all_s"])["median"])
     return rows
 
 
@@ -109,7 +124,7 @@ def main(argv=None):
     rows = [row for name in args.strategies.split(",") for e in budgets
             for row in measure(name, e, args)]
     reporting.print_table(rows, ["strategy", "evals_per_run", "kind", "variant",
-                                 "kernels_per_update", "median_s"])
+                                 "kernels_per_update", "median_s", "speed_over_jpgpe"])
     path = common.write_json("step_variants", {"runs": args.runs, "dim": args.dim,
                                                "rows": rows}, args.out)
     print(f"wrote {path}")

@@ -136,10 +136,14 @@ def bare_runs(strategy, fitness_fn, num_updates: int, unroll: int = 1):
 
 
 def compiled_runs(strategy, fitness_fn, num_updates: int, num_runs: int, key, unroll: int = 1):
-    """``(call, compile_s)``: :func:`bare_runs` from fresh states, compiled; ``call()`` runs it."""
+    """``(call, compile_s)``: :func:`bare_runs` from fresh states, compiled as ``optimize``
+    compiles its loop (:func:`jpgpe.platforms.cpu_lowerings`); ``call()`` runs it."""
+    from jpgpe import platforms
+
     states, keys = init_states(strategy, key, num_runs)
-    compiled, compile_s = compile_jit(bare_runs(strategy, fitness_fn, num_updates, unroll),
-                                      states, keys)
+    with platforms.cpu_lowerings():
+        compiled, compile_s = compile_jit(bare_runs(strategy, fitness_fn, num_updates, unroll),
+                                          states, keys)
     return (lambda: compiled(states, keys)), compile_s
 
 

@@ -121,6 +121,7 @@ def programs_of(name: str, evals: int, runs: int, dim: int, key, unroll: int = 1
     import jax
 
     import jpgpe
+    from jpgpe import platforms
     from jpgpe.loop import checks, driver, programs
     from jpgpe.loop.optimize import first_carry
     from jpgpe.tasks.rastrigin import rastrigin
@@ -128,7 +129,9 @@ def programs_of(name: str, evals: int, runs: int, dim: int, key, unroll: int = 1
     s = common.strategy(name, dim)
     updates = evals // s.population_size
     states, keys = common.init_states(s, key, runs)
-    bare = jax.jit(common.bare_runs(s, rastrigin, updates, unroll)).lower(states, keys).compile()
+    with platforms.cpu_lowerings():  # as optimize compiles its loop
+        bare = jax.jit(common.bare_runs(s, rastrigin, updates, unroll)).lower(states,
+                                                                               keys).compile()
     out = {f"{name} bare": (bare, lambda: bare(states, keys), updates)}
 
     progs = programs.programs(s, rastrigin, 1.0, None, runs, unroll)
@@ -137,8 +140,9 @@ def programs_of(name: str, evals: int, runs: int, dim: int, key, unroll: int = 1
     size = driver.segment_size(len(lengths))
     carry, curves = first_carry(progs, s, key, runs, hp, len(lengths), None, 1.0)
     args = (*checks.chunk_shape(lengths), size)
-    seg = progs.segment.lower(*args, carry, curves, np.int32(0),
-                              np.asarray(lengths[:size], np.int32), np.bool_(False)).compile()
+    with platforms.cpu_lowerings():
+        seg = progs.segment.lower(*args, carry, curves, np.int32(0),
+                                  np.asarray(lengths[:size], np.int32), np.bool_(False)).compile()
 
     def whole_call():  # what the trace sees: every program of one call
         return jpgpe.optimize(s, rastrigin, key, num_evaluations=evals, num_runs=runs,

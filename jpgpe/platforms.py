@@ -11,12 +11,16 @@ Choices:
   ``"gather"`` on CPUs, ``"one_hot"`` (a masked sum) on other platforms.
 * :func:`scan_unroll` -- time steps per loop iteration of a simulator's ``lax.scan``:
   by simulator, platform and batch size, from :data:`TWIN_GPU_UNROLL`.
+* :func:`cpu_lowerings` -- while jpgpe's loops are compiled, JAX's threefry (every
+  ``jax.random`` draw) is lowered for CPUs as JAX lowers it for GPUs: straight-line code,
+  the same bits, where JAX's CPU default is a loop of five rounds per draw.
 
 Platform choices are made when XLA lowers the program (``lax.platform_dependent``), so
 one traced function runs the right branch on whichever device it is compiled for.
 """
 from __future__ import annotations
 
+import contextlib
 import functools
 from typing import Callable
 
@@ -70,3 +74,41 @@ def scan_unroll(fn: Callable, simulator: str, batch: int, *args):
         return fn(cpu, *args)
     return per_platform(*args, cpu=functools.partial(fn, cpu),
                         default=functools.partial(fn, other))
+
+
+def _threefry_cpu_rule():
+    """``(CPU lowering table, threefry primitive, JAX's straight-line rule)``, or None
+    where this JAX does not lay them out so (then nothing is changed)."""
+    try:
+        from jax._src.interpreters import mlir
+        from jax._src.random import threefry2x32 as threefry
+
+        table = mlir._platform_specific_lowerings["cpu"]
+        rule = mlir.LoweringRuleEntry(threefry._threefry2x32_lowering_rule, True)
+        return table, threefry.threefry2x32_p, rule
+    except (ImportError, AttributeError, KeyError, TypeError):
+        return None
+
+
+#: what :func:`cpu_lowerings` swaps in (None: this JAX is left as it is)
+THREEFRY_CPU = _threefry_cpu_rule()
+
+
+@contextlib.contextmanager
+def cpu_lowerings():
+    """While inside, programs compiled for a CPU lower threefry2x32 straight-line (JAX's
+    rule for GPUs) instead of as a loop of rounds: the same random bits, fewer and larger
+    CPU kernels; JAX's own rule is back on leaving. Usable as a decorator."""
+    if THREEFRY_CPU is None:
+        yield
+        return
+    table, primitive, rule = THREEFRY_CPU
+    before = table.get(primitive)
+    table[primitive] = rule
+    try:
+        yield
+    finally:
+        if before is None:
+            table.pop(primitive, None)
+        else:
+            table[primitive] = before

@@ -227,7 +227,8 @@ def test_the_counter_key_loop_keys_update_t_with_fold_in_t():
 def test_step_variants_count_every_variant(tmp_path):
     data = _bench(tmp_path, "bench_step_variants", "--quick", "--strategies", "PGPE")
     variants = {(r["kind"], r["variant"]) for r in data["rows"]}
-    assert {("keys", "split"), ("keys", "fold_in"), ("fitness", "sum_of_squares")} <= variants
+    assert {("keys", "split"), ("keys", "fold_in"), ("lowering", "jax_cpu_rule"),
+            ("fitness", "sum_of_squares")} <= variants
     assert all(r["kernels_per_update"] > 0 and r["median_s"] > 0 for r in data["rows"])
 
 

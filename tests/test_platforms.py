@@ -98,3 +98,42 @@ def test_no_platform_choice_where_platforms_agree():
     lowered = jax.jit(lambda x: platforms.scan_unroll(fn, "mjx", 4, x)).lower(jnp.zeros(4))
     assert traced == [1]
     assert "stablehlo.case" not in lowered.as_text()
+
+
+def _loops(fn, *args) -> int:
+    return jax.jit(fn).lower(*args).compile().as_text().count(" while(")
+
+
+def test_jpgpe_lowers_threefry_without_its_cpu_loop_and_puts_jax_s_rule_back():
+    """Inside cpu_lowerings a CPU program draws its random numbers without the loop of
+    rounds JAX's CPU rule emits (one while per threefry call), outside JAX's rule is in
+    force again, and the bits are the same."""
+    import pytest
+
+    if platforms.THREEFRY_CPU is None or jax.default_backend() != "cpu":
+        pytest.skip("this JAX lays out its lowerings otherwise, or this is not a CPU")
+    table, primitive, _ = platforms.THREEFRY_CPU
+    before = table[primitive]
+    draw = lambda k: jax.random.normal(k, (3, 5))  # noqa: E731
+    key = jax.random.key(3)
+    assert _loops(draw, key) >= 1
+    with platforms.cpu_lowerings():
+        assert _loops(lambda k: jax.random.normal(k, (3, 5)), key) == 0
+        inside = jax.jit(lambda k: jax.random.normal(k, (3, 5)))(key)
+    assert table[primitive] is before
+    np.testing.assert_array_equal(inside, jax.jit(draw)(key))
+
+
+def test_optimize_gives_the_same_bits_with_jax_s_cpu_rule(monkeypatch):
+    """optimize compiled with jpgpe's lowering and with JAX's own (THREEFRY_CPU None):
+    the same runs, bit for bit (fresh fitness objects, so both compile)."""
+    import jpgpe
+    from jpgpe.tasks.rastrigin import rastrigin
+
+    s = jpgpe.SysMPGPE(6, (-5.12, 5.12), num_components=3)
+    kw = dict(num_evaluations=2 * 40, num_runs=3, num_log_points=5, progress=False)
+    ours = jpgpe.optimize(s, lambda x: rastrigin(x), jax.random.key(0), **kw)
+    monkeypatch.setattr(platforms, "THREEFRY_CPU", None)
+    theirs = jpgpe.optimize(s, lambda x: rastrigin(x), jax.random.key(0), **kw)
+    for name in ("best_reward", "best_params", "center_params", "mean_reward", "center_reward"):
+        np.testing.assert_array_equal(getattr(ours, name), getattr(theirs, name))

@@ -19,7 +19,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .. import checkpoint as ckpt
-from .. import pytrees
+from .. import platforms, pytrees
 from .. import validation
 from . import checks, driver, fitness, keys, layouts, programs, results, steps, stopping, warm
 from . import progress as progress_bar
@@ -27,6 +27,7 @@ from . import progress as progress_bar
 Array = jax.Array
 
 
+@platforms.cpu_lowerings()
 def optimize(strategy, fitness_fn: Callable[[Array], Array], key, *, num_evaluations: int,
              num_runs: int = 1, maximize: bool = True, hyperparams=None,
              num_log_points: int = 200, progress: bool = True,

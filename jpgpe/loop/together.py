@@ -18,7 +18,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .. import validation
+from .. import platforms, validation
 from . import checks, driver, fitness, programs, results, steps
 from . import progress as progress_bar
 from .optimize import first_carry
@@ -133,6 +133,7 @@ def _check_alike(strategies) -> None:
                                          for s in strategies))
 
 
+@platforms.cpu_lowerings()
 def optimize_together(strategies: Sequence, fitness_fn: Callable, keys, *,
                       num_evaluations: int, num_runs=1, maximize: bool = True,
                       hyperparams=None, num_log_points: int = 200, progress: bool = True,
