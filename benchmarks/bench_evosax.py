@@ -121,6 +121,8 @@ def main(argv=None):
 
     import jax
 
+    from jpgpe import platforms
+
     rastrigin = common.rastrigin_fn(args.fitness)
 
     n, runs = args.dim, args.runs
@@ -143,7 +145,9 @@ def main(argv=None):
 
     means = jax.random.uniform(jax.random.fold_in(key, 9), (runs, n), minval=BOX[0], maxval=BOX[1])
     f_keys = jax.random.split(jax.random.fold_in(key, 10), runs)
-    compiled, c = common.compile_jit(floor_scan(n, updates, rastrigin, args.unroll), means, f_keys)
+    with platforms.cpu_lowerings():  # the floor of jpgpe's update, compiled as its loop
+        compiled, c = common.compile_jit(floor_scan(n, updates, rastrigin, args.unroll), means,
+                                         f_keys)
     calls["floor"] = lambda: compiled(means, f_keys)
     info["floor"] = {"compile_s": c, "strategy": "normal noise + evaluate μ ± ε, no update"}
 

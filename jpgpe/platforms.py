@@ -15,8 +15,9 @@ Choices:
   ``jax.random`` draw) is lowered for CPUs as JAX lowers it for GPUs: straight-line code,
   the same bits, where JAX's CPU default is a loop of five rounds per draw.
 
-Platform choices are made when XLA lowers the program (``lax.platform_dependent``), so
-one traced function runs the right branch on whichever device it is compiled for.
+Platform choices are made when XLA lowers the program (``lax.platform_dependent``, or for
+:func:`cpu_lowerings` a lowering rule that only CPUs use), so one traced function runs the
+right formulation on whichever device it is compiled for.
 """
 from __future__ import annotations
 
