@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import contextlib
 import functools
+import threading
 from typing import Callable
 
 import jax
@@ -93,23 +94,32 @@ def _threefry_cpu_rule():
 
 #: what :func:`cpu_lowerings` swaps in (None: this JAX is left as it is)
 THREEFRY_CPU = _threefry_cpu_rule()
+#: how many :func:`cpu_lowerings` are open (in any thread), and JAX's rule they replaced
+_open = {"count": 0, "jax_rule": None, "lock": threading.Lock()}
 
 
 @contextlib.contextmanager
 def cpu_lowerings():
     """While inside, programs compiled for a CPU lower threefry2x32 straight-line (JAX's
     rule for GPUs) instead of as a loop of rounds: the same random bits, fewer and larger
-    CPU kernels; JAX's own rule is back on leaving. Usable as a decorator."""
+    CPU kernels. JAX's own rule is back when the last open one (of any thread) closes.
+    Usable as a decorator."""
     if THREEFRY_CPU is None:
         yield
         return
     table, primitive, rule = THREEFRY_CPU
-    before = table.get(primitive)
-    table[primitive] = rule
+    with _open["lock"]:
+        if _open["count"] == 0:
+            _open["jax_rule"] = table.get(primitive)
+            table[primitive] = rule
+        _open["count"] += 1
     try:
         yield
     finally:
-        if before is None:
-            table.pop(primitive, None)
-        else:
-            table[primitive] = before
+        with _open["lock"]:
+            _open["count"] -= 1
+            if _open["count"] == 0:
+                if _open["jax_rule"] is None:
+                    table.pop(primitive, None)
+                else:
+                    table[primitive] = _open["jax_rule"]

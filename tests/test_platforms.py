@@ -118,6 +118,8 @@ def test_jpgpe_lowers_threefry_without_its_cpu_loop_and_puts_jax_s_rule_back():
     key = jax.random.key(3)
     assert _loops(draw, key) >= 1
     with platforms.cpu_lowerings():
+        with platforms.cpu_lowerings():  # nested (or another thread's): still in force after
+            pass
         assert _loops(lambda k: jax.random.normal(k, (3, 5)), key) == 0
         inside = jax.jit(lambda k: jax.random.normal(k, (3, 5)))(key)
     assert table[primitive] is before
