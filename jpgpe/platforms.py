@@ -22,6 +22,7 @@ right formulation on whichever device it is compiled for.
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import functools
 import threading
 from typing import Callable
@@ -83,11 +84,16 @@ def _threefry_cpu_rule():
     where this JAX does not lay them out so (then nothing is changed)."""
     try:
         from jax._src.interpreters import mlir
-        from jax._src.random import threefry2x32 as threefry
 
+        try:
+            from jax._src.random import threefry2x32 as threefry
+        except ImportError:  # where older JAX versions keep it
+            from jax._src import prng as threefry
         table = mlir._platform_specific_lowerings["cpu"]
-        rule = mlir.LoweringRuleEntry(threefry._threefry2x32_lowering_rule, True)
-        return table, threefry.threefry2x32_p, rule
+        primitive = threefry.threefry2x32_p
+        # JAX's CPU entry with the straight-line rule in it (its other fields kept)
+        rule = dataclasses.replace(table[primitive], rule=threefry._threefry2x32_lowering_rule)
+        return table, primitive, rule
     except (ImportError, AttributeError, KeyError, TypeError):
         return None
 
