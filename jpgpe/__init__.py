@@ -28,7 +28,7 @@ from .strategies import (ES, MPGPE, PGPE, ESHyperparams, ESState, MixtureHyperpa
                          MixturePGPE, MixtureState, SysMPGPE)
 from .strategy import Strategy, register, registered
 
-__version__ = "1.4.0"
+__version__ = "1.5.0"
 
 #: every registered strategy class, by name (a snapshot at import; :func:`registered` is live)
 STRATEGIES = {name: entry.cls for name, entry in registered().items()}

@@ -158,3 +158,23 @@ def test_a_cached_configuration_checks_its_fitness_once(monkeypatch):
     for seed in range(3):
         jpgpe.optimize(s, f, jax.random.key(seed), num_evaluations=8, progress=False)
     assert len(calls) == 1
+
+
+def test_every_loop_program_is_compiled_for_run_independent_gpu_kernels(monkeypatch):
+    """optimize's and optimize_together's programs go through programs.jit, which hands
+    XLA COMPILER_OPTIONS (deterministic GPU kernels: one seed, one result; two default
+    runs of Fig. 2 on one H100 gave different bits)."""
+    from jpgpe.loop import together
+
+    assert programs.COMPILER_OPTIONS == {"xla_gpu_deterministic_ops": True}
+    lowered = programs.jit(lambda x: jnp.sin(x).sum()).lower(jnp.ones(3))
+    options = getattr(getattr(lowered, "_lowering", None), "_compiler_options_kvs", None)
+    if options is not None:  # what this jax records of the options it compiles with
+        assert ("xla_gpu_deterministic_ops", True) in tuple(options)
+    assert float(lowered.compile()(jnp.ones(3))) == pytest.approx(3 * np.sin(1.0))
+    built = []
+    monkeypatch.setattr(programs, "jit", lambda fn, **kw: built.append(fn) or jax.jit(fn, **kw))
+    programs.build(jpgpe.PGPE(3), rastrigin, 1.0, None, 2, 1)
+    assert len(built) == 4  # start, segment, center, end_center
+    together._segment_program.__wrapped__((jpgpe.PGPE(3),), rastrigin, 1.0, (2,), 1)
+    assert len(built) == 5

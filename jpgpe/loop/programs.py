@@ -17,6 +17,16 @@ from . import fitness, keys, layouts, results, steps
 #: configurations whose programs are kept
 CACHE_SIZE = 32
 
+#: XLA options of every program: on a GPU, kernels whose results do not depend on the run
+#: (by default XLA may pick, e.g., a reduction whose summation order varies between runs,
+#: so that one seed gave two results); no effect on a CPU
+COMPILER_OPTIONS = {"xla_gpu_deterministic_ops": True}
+
+
+def jit(fn: Callable, **kwargs) -> Callable:
+    """``jax.jit`` with :data:`COMPILER_OPTIONS`."""
+    return jax.jit(fn, compiler_options=COMPILER_OPTIONS, **kwargs)
+
 
 class Programs(NamedTuple):
     """The compiled parts of one ``optimize`` configuration.
@@ -73,10 +83,9 @@ def build(strategy, fitness_fn: Callable, sign: float, shard, num_runs: int,
         return jax.vmap(run, in_axes=(0, 0, None, None, None))(carry, curves, start, lengths,
                                                                last)
 
-    return Programs(layout, fit, jax.jit(start, static_argnums=2),
-                    jax.jit(segment, static_argnums=(0, 1, 2)),
-                    jax.jit(jax.vmap(strategy.center)),
-                    jax.jit(jax.vmap(steps.center_value(strategy, fit, sign))), [])
+    return Programs(layout, fit, jit(start, static_argnums=2),
+                    jit(segment, static_argnums=(0, 1, 2)), jit(jax.vmap(strategy.center)),
+                    jit(jax.vmap(steps.center_value(strategy, fit, sign))), [])
 
 
 _cached = functools.lru_cache(maxsize=CACHE_SIZE)(build)

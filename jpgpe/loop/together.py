@@ -110,7 +110,7 @@ def _segment_program(strategies: tuple, fitness_fn, sign: float, counts: tuple, 
         carries, points = jax.lax.scan(body, joint.carries, lengths, length=size)
         return Joint(carries), tuple(write(cv, start, *p) for cv, p in zip(curves, points))
 
-    return jax.jit(segment, static_argnums=(0, 1, 2))
+    return programs.jit(segment, static_argnums=(0, 1, 2))
 
 
 def _per_strategy(name: str, value, count: int) -> list:
