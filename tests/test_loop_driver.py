@@ -160,10 +160,12 @@ def test_a_cached_configuration_checks_its_fitness_once(monkeypatch):
     assert len(calls) == 1
 
 
-def test_every_loop_program_is_compiled_for_run_independent_gpu_kernels(monkeypatch):
+def test_every_loop_program_of_a_function_is_compiled_for_run_independent_gpu_kernels(
+        monkeypatch):
     """optimize's and optimize_together's programs go through programs.jit, which hands
     XLA COMPILER_OPTIONS (deterministic GPU kernels: one seed, one result; two default
-    runs of Fig. 2 on one H100 gave different bits)."""
+    runs of Fig. 2 on one H100 gave different bits) -- except those of a stateful fitness
+    (rollouts: MJX's scatters ran half as fast with them)."""
     from jpgpe.loop import together
 
     assert programs.COMPILER_OPTIONS == {"xla_gpu_deterministic_ops": True}
@@ -172,9 +174,19 @@ def test_every_loop_program_is_compiled_for_run_independent_gpu_kernels(monkeypa
     if options is not None:  # what this jax records of the options it compiles with
         assert ("xla_gpu_deterministic_ops", True) in tuple(options)
     assert float(lowered.compile()(jnp.ones(3))) == pytest.approx(3 * np.sin(1.0))
+    assert programs.jit(jnp.sin, deterministic=False).lower(1.0).compile()(0.0) == 0.0
     built = []
-    monkeypatch.setattr(programs, "jit", lambda fn, **kw: built.append(fn) or jax.jit(fn, **kw))
+
+    def spy(fn, deterministic=True, **kw):
+        built.append(deterministic)
+        return jax.jit(fn, **kw)
+
+    monkeypatch.setattr(programs, "jit", spy)
     programs.build(jpgpe.PGPE(3), rastrigin, 1.0, None, 2, 1)
-    assert len(built) == 4  # start, segment, center, end_center
+    assert built == [True] * 4  # start, segment, center, end_center
     together._segment_program.__wrapped__((jpgpe.PGPE(3),), rastrigin, 1.0, (2,), 1)
-    assert len(built) == 5
+    assert built == [True] * 5
+    rollouts = types.SimpleNamespace(init_state=lambda key: (),  # a stateful fitness
+                                     evaluate=lambda x, key, state: (x.sum(-1), state))
+    programs.build(jpgpe.PGPE(3), rollouts, 1.0, None, 2, 1)
+    assert built == [True] * 5 + [False] * 4

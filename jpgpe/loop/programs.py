@@ -17,15 +17,17 @@ from . import fitness, keys, layouts, results, steps
 #: configurations whose programs are kept
 CACHE_SIZE = 32
 
-#: XLA options of every program: on a GPU, kernels whose results do not depend on the run
-#: (by default XLA may pick, e.g., a reduction whose summation order varies between runs,
-#: so that one seed gave two results); no effect on a CPU
+#: XLA options of the programs of a fitness function (plain or keyed): on a GPU, kernels
+#: whose results do not depend on the run (by default XLA may pick, e.g., a reduction whose
+#: summation order varies between runs, so that one seed gave two results); no effect on a
+#: CPU. Programs of a stateful fitness (rollouts) are compiled without them: MJX's
+#: scatters made policy search half as fast with them.
 COMPILER_OPTIONS = {"xla_gpu_deterministic_ops": True}
 
 
-def jit(fn: Callable, **kwargs) -> Callable:
-    """``jax.jit`` with :data:`COMPILER_OPTIONS`."""
-    return jax.jit(fn, compiler_options=COMPILER_OPTIONS, **kwargs)
+def jit(fn: Callable, deterministic: bool = True, **kwargs) -> Callable:
+    """``jax.jit`` with :data:`COMPILER_OPTIONS` where ``deterministic``."""
+    return jax.jit(fn, compiler_options=COMPILER_OPTIONS if deterministic else None, **kwargs)
 
 
 class Programs(NamedTuple):
@@ -83,9 +85,10 @@ def build(strategy, fitness_fn: Callable, sign: float, shard, num_runs: int,
         return jax.vmap(run, in_axes=(0, 0, None, None, None))(carry, curves, start, lengths,
                                                                last)
 
-    return Programs(layout, fit, jit(start, static_argnums=2),
-                    jit(segment, static_argnums=(0, 1, 2)), jit(jax.vmap(strategy.center)),
-                    jit(jax.vmap(steps.center_value(strategy, fit, sign))), [])
+    exact = functools.partial(jit, deterministic=fit.kind != "stateful")
+    return Programs(layout, fit, exact(start, static_argnums=2),
+                    exact(segment, static_argnums=(0, 1, 2)), exact(jax.vmap(strategy.center)),
+                    exact(jax.vmap(steps.center_value(strategy, fit, sign))), [])
 
 
 _cached = functools.lru_cache(maxsize=CACHE_SIZE)(build)
