@@ -55,7 +55,9 @@ def optimize(strategy, fitness_fn: Callable[[Array], Array], key, *, num_evaluat
       checkpoint_path: write an atomic checkpoint here every ``checkpoint_every`` chunks
         and at the end; an existing file is an error unless ``resume``.
       resume: continue from ``checkpoint_path`` if it exists (the result is identical to an
-        uninterrupted run).
+        uninterrupted run; on a GPU, for a stateful fitness, only where XLA runs
+        deterministic kernels: ``XLA_FLAGS=--xla_gpu_deterministic_ops=true``, see
+        :data:`jpgpe.loop.programs.COMPILER_OPTIONS`).
       shard: spread the work over all local devices: None (one device), ``"runs"`` (whole
         runs per device; ``num_runs`` divisible by the device count; bit-identical states;
         ``center_reward`` up to the last bit)
