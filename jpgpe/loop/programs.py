@@ -21,7 +21,7 @@ CACHE_SIZE = 32
 #: whose results do not depend on the run (by default XLA may pick, e.g., a reduction whose
 #: summation order varies between runs, so that one seed gave two results); no effect on a
 #: CPU. Programs of a stateful fitness (rollouts) are compiled without them: MJX's
-#: scatters made policy search half as fast with them.
+#: scatters are slow in their deterministic form (docs/PERFORMANCE.md, policy search).
 COMPILER_OPTIONS = {"xla_gpu_deterministic_ops": True}
 
 
